@@ -184,8 +184,7 @@ class AgentState(NamedTuple):
 
     W: np.ndarray
     rho: np.ndarray
-    trace_row: np.ndarray
-    trace_feature: np.ndarray
+    trace_slot: np.ndarray
     trace_value: np.ndarray
     trace_count: np.ndarray
     pos: np.ndarray
@@ -212,8 +211,7 @@ def allocate_state(
     return AgentState(
         W=np.zeros((n_runs, m, rows, n_features)),
         rho=np.zeros((n_runs, m)),
-        trace_row=np.zeros((n_runs, m, capacity), dtype=np.int32),
-        trace_feature=np.zeros((n_runs, m, capacity), dtype=np.int32),
+        trace_slot=np.zeros((n_runs, m, capacity), dtype=np.uint32),
         trace_value=np.zeros((n_runs, m, capacity)),
         trace_count=np.zeros((n_runs, m), dtype=np.int64),
         pos=np.full((n_runs, m, rows, n_features), -1, dtype=np.int32),
@@ -223,7 +221,7 @@ def allocate_state(
     )
 
 
-@kernel
+@kernel(inline='always')
 def ensemble_select(
     int_params, float_params, rule, weighted, weights, explore_kind, explore_param,
     W, features, n_features, n_actions, rng, values, probs, votes, scores, ones, work,
@@ -250,25 +248,25 @@ def ensemble_select(
     return sample_action(explore_kind, explore_param, scores, n_actions, rng, work[0])
 
 
-@kernel
+@kernel(inline='always')
 def ensemble_learn(
-    int_params, float_params, W, rho, trace_row, trace_feature, trace_value, trace_count, pos,
+    int_params, float_params, W, rho, trace_slot, trace_value, trace_count, pos,
     features_t, n_features_t, a_t, r_t1, values_t1, a_t1, terminal, n_actions,
 ):
     """Step (4) of §3.2.2: every learner updates from the executed transition."""
     for i in range(int_params.shape[0]):
         lk.td_update(
-            i, int_params[i], float_params[i], W[i], rho, trace_row[i], trace_feature[i], trace_value[i],
+            i, int_params[i], float_params[i], W[i], rho, trace_slot[i], trace_value[i],
             trace_count, pos[i], features_t[i], n_features_t[i], a_t, r_t1, values_t1[i], a_t1, terminal, n_actions,
         )
 
 
 @kernel
-def begin_episode(int_params, trace_row, trace_feature, trace_count, pos, weight_method, stage_starts, stage_weights,
+def begin_episode(int_params, trace_slot, trace_count, pos, weight_method, stage_starts, stage_weights,
                   weights, episode):
     """Clear every learner's traces; apply the weight stage of ``episode``."""
     for i in range(int_params.shape[0]):
-        lk.clear_traces(trace_row[i], trace_feature[i], trace_count, pos[i], i)
+        lk.clear_traces(trace_slot[i], trace_count, pos[i], i)
     if weight_method == STAGED:
         staged_weights(stage_starts, stage_weights, episode, weights, int_params.shape[0])
 
@@ -367,7 +365,7 @@ class AMRLSAgent:
     def begin_episode(self, obs) -> int:
         """Start an episode in ``obs``; returns the first action."""
         c, s = self.compiled, self.state
-        begin_episode(c.int_params, s.trace_row[0], s.trace_feature[0], s.trace_count[0], s.pos[0], c.weight_method,
+        begin_episode(c.int_params, s.trace_slot[0], s.trace_count[0], s.pos[0], c.weight_method,
                       c.stage_starts, c.stage_weights, s.weights[0], self.episode)
         self._explore_param = float(exploration_parameter(c.explore, self.episode))
         self._return = 0.0
@@ -390,7 +388,7 @@ class AMRLSAgent:
         if not terminated:
             next_action = self._select(obs, self._explore_param, self._values_next, self._features_next,
                                        self._counts_next)
-        ensemble_learn(c.int_params, c.float_params, s.W[0], s.rho[0], s.trace_row[0], s.trace_feature[0],
+        ensemble_learn(c.int_params, c.float_params, s.W[0], s.rho[0], s.trace_slot[0],
                        s.trace_value[0], s.trace_count[0], s.pos[0], self._features, self._counts, self._action,
                        reward, self._values_next, next_action, bool(terminated), self.n_actions)
         self._features, self._features_next = self._features_next, self._features

@@ -46,8 +46,7 @@ class Learner:
         self.n_actions = 2
         self.W = np.zeros((3, n_features))
         self.rho = np.zeros(1)
-        self.trace_row = np.zeros(capacity, dtype=np.int32)
-        self.trace_feature = np.zeros(capacity, dtype=np.int32)
+        self.trace_slot = np.zeros(capacity, dtype=np.uint32)
         self.trace_value = np.zeros(capacity)
         self.trace_count = np.zeros(1, dtype=np.int64)
         self.pos = np.full((3, n_features), -1, dtype=np.int32)
@@ -55,7 +54,7 @@ class Learner:
     def step(self, box_t, a_t, r, box_t1, terminal=False) -> float:
         values_t1 = np.zeros(3) if terminal else self.W[:, box_t1].copy()  # taken before the update
         return k.td_update(
-            0, self.ints, self.floats, self.W, self.rho, self.trace_row, self.trace_feature, self.trace_value,
+            0, self.ints, self.floats, self.W, self.rho, self.trace_slot, self.trace_value,
             self.trace_count, self.pos, np.array([box_t], dtype=np.int64), 1, int(a_t), float(r), values_t1,
             0, bool(terminal), self.n_actions,
         )
@@ -64,7 +63,7 @@ class Learner:
         """The live traces ``{(row, feature): value}``; checks that ``pos`` mirrors the list."""
         live = {}
         for j in range(int(self.trace_count[0])):
-            key = (int(self.trace_row[j]), int(self.trace_feature[j]))
+            key = divmod(int(self.trace_slot[j]), self.W.shape[1])  # slot = row · n_features + feature
             assert key not in live and self.pos[key] == j
             live[key] = float(self.trace_value[j])
         mask = np.ones(self.pos.shape, dtype=bool)
@@ -252,7 +251,7 @@ def test_learning_uses_the_executed_action():
     a = agent.begin_episode(0)
     agent.step(0.0, 1, terminated=False)
     s = agent.state
-    live = {(int(s.trace_row[0, 0, j]), int(s.trace_feature[0, 0, j])): float(s.trace_value[0, 0, j])
+    live = {divmod(int(s.trace_slot[0, 0, j]), s.W.shape[-1]): float(s.trace_value[0, 0, j])
             for j in range(int(s.trace_count[0, 0]))}
     assert live[(ACTOR, 0)] == pytest.approx(0.1 * (a - 0.5) * 0.9)
     assert live[(CRITIC, 0)] == pytest.approx(0.2 * 0.8)

@@ -9,7 +9,7 @@ Conventions: tabular problems use one active feature per state (feature index
 row ``n_actions`` is the critic V of the actor–critic.
 
 The arrays passed to the kernel use the dtypes ``amrls.ensemble.allocate_state``
-uses (int32 traces and ``pos``, int64 features, float64 values), one fixed
+uses (uint32 trace slots, int32 ``pos``, int64 features, float64 values), one fixed
 combination so numba compiles ``td_update`` only once.
 """
 
@@ -33,8 +33,7 @@ class Learner:
         rows = n_actions + 1
         self.W = np.zeros((rows, n_features))
         self.rho = np.zeros(1)
-        self.trace_row = np.zeros(capacity, dtype=np.int32)
-        self.trace_feature = np.zeros(capacity, dtype=np.int32)
+        self.trace_slot = np.zeros(capacity, dtype=np.uint32)
         self.trace_value = np.zeros(capacity)
         self.trace_count = np.zeros(1, dtype=np.int64)
         self.pos = np.full((rows, n_features), -1, dtype=np.int32)
@@ -48,7 +47,7 @@ class Learner:
         # The bootstrap values are taken before this update, as the kernel expects.
         values_t1 = np.zeros(self.n_actions + 1) if terminal else self.values(features_t1)
         return k.td_update(
-            0, self.ints, self.floats, self.W, self.rho, self.trace_row, self.trace_feature, self.trace_value,
+            0, self.ints, self.floats, self.W, self.rho, self.trace_slot, self.trace_value,
             self.trace_count, self.pos, features_t, len(features_t) if n_active is None else int(n_active),
             int(a_t), float(r), values_t1, int(a_t1), bool(terminal), self.n_actions,
         )
@@ -58,7 +57,7 @@ class Learner:
         n = int(self.trace_count[0])
         live = {}
         for j in range(n):
-            key = (int(self.trace_row[j]), int(self.trace_feature[j]))
+            key = divmod(int(self.trace_slot[j]), self.W.shape[1])  # slot = row · n_features + feature
             assert key not in live, f"pair {key} stored twice"
             assert self.pos[key] == j, f"pos{key} = {self.pos[key]}, expected slot {j}"
             live[key] = float(self.trace_value[j])
@@ -368,7 +367,7 @@ def test_clear_traces_forgets_the_list():
     agent = Learner(LearnerSpec("sarsa_lambda", gamma=0.9, lam=0.9))
     agent.step(S0, 0, 0.0, S1, 1)
     assert agent.trace_count[0] == 1
-    k.clear_traces(agent.trace_row, agent.trace_feature, agent.trace_count, agent.pos, 0)
+    k.clear_traces(agent.trace_slot, agent.trace_count, agent.pos, 0)
     assert agent.trace_count[0] == 0
     assert (agent.pos == -1).all()
 

@@ -260,7 +260,7 @@ def replay(spec, cooperation, episodes, seed, updating, config=PursuitConfig(), 
         totals = np.zeros(n_pred)
         now = 0
         for p in range(n_pred):
-            begin_episode(c.int_params, s.trace_row[p], s.trace_feature[p], s.trace_count[p], s.pos[p],
+            begin_episode(c.int_params, s.trace_slot[p], s.trace_count[p], s.pos[p],
                           c.weight_method, c.stage_starts, c.stage_weights, s.weights[p], episode)
             actions[p] = decide(p, now, epsilon)
         steps = 0
@@ -275,7 +275,7 @@ def replay(spec, cooperation, episodes, seed, updating, config=PursuitConfig(), 
             after = 1 - now
             next_actions = [0 if captured else decide(p, after, epsilon) for p in range(n_pred)]
             for p in updating:
-                ensemble_learn(c.int_params, c.float_params, W, s.rho[p], s.trace_row[p], s.trace_feature[p],
+                ensemble_learn(c.int_params, c.float_params, W, s.rho[p], s.trace_slot[p],
                                s.trace_value[p], s.trace_count[p], s.pos[p], features[now, p], counts, actions[p],
                                rewards[p], values[after, p], next_actions[p], captured, n_actions)
             if captured:

@@ -58,7 +58,7 @@ def maximal_probability(probs, weights, m, n, scores):
         scores[j] = best
 
 
-@kernel
+@kernel(inline='always')
 def vote_tally(votes, weights, m, n, scores):
     """Plurality voting (§2.3.2 item 4): the weighted number of learners choosing each action."""
     for j in range(n):
@@ -67,7 +67,7 @@ def vote_tally(votes, weights, m, n, scores):
         scores[votes[i]] += weights[i]
 
 
-@kernel
+@kernel(inline='always')
 def majority(votes, weights, m, n, scores):
     """Majority voting (§2.3.2 item 3, Eq. 2.16).
 
@@ -96,14 +96,14 @@ def majority(votes, weights, m, n, scores):
 def borda_count(values, weights, m, n, scores):
     """Eq. (2.17): B(a) = Σ_i w_i B_i(a), B_i(a) the number of actions learner i values strictly below a."""
     for j in range(n):
-        scores[j] = 0.0
-    for i in range(m):
-        for j in range(n):
+        total = 0.0  # accumulated in a register: one store per action
+        for i in range(m):
+            threshold = values[i, j] - TIE_TOLERANCE
             below = 0
             for k in range(n):
-                if values[i, k] < values[i, j] - TIE_TOLERANCE:
-                    below += 1
-            scores[j] += weights[i] * below
+                below += values[i, k] < threshold
+            total += weights[i] * below
+        scores[j] = total
 
 
 @kernel
@@ -206,7 +206,7 @@ def improved_majority(votes, weights, m, n, rng, scores):
         scores[j] = 1.0 if j == lo else 0.0
 
 
-@kernel
+@kernel(inline='always')
 def aggregate(rule, values, probs, votes, weights, m, n, rng, scores, work):
     """Dispatch to rule ``rule`` (one of the module's integer codes) and write ``scores[:n]``.
 

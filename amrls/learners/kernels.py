@@ -5,10 +5,13 @@ Every learner keeps a weight matrix ``W`` of shape ``(n_actions + 1, n_features)
 extra last row holds the critic ``V(s) = Σ_f W[n_actions, f]`` of the
 actor–critic. Tabular learning is one active feature per state.
 
-Eligibility traces are sparse (DESIGN.md): a list of ``(row, feature, value)``
-entries plus a dense map ``pos[row, feature]`` from a pair to its slot (−1 when
-absent). An entry is dropped once it decays below ``cutoff``, so a step costs
-O(active traces), not O(table).
+Eligibility traces are sparse (DESIGN.md): a list of ``(slot, value)`` entries,
+where ``slot = row · n_features + feature`` is the pair's index into the
+flattened ``W``, plus a dense map ``pos[row, feature]`` from a pair to its list
+entry (−1 when absent). An entry is dropped once it decays below ``cutoff``, so
+a step costs O(active traces), not O(table). Slots are unsigned 32-bit: one
+load per trace instead of a (row, feature) pair, and no negative-index
+wraparound in the per-trace loop, which is where a step spends its time.
 
 One step, in the order of Sutton & Barto's backward-view algorithms:
 1. compute the TD error δ from Q(s_t, ·) (fresh) and the bootstrap values at
@@ -33,7 +36,7 @@ row) while row 0 stays 0, so the action values are ``(0, w)``: the decision
 
 from __future__ import annotations
 
-from amrls.utils.jit import kernel
+from amrls.utils.jit import flat_view, kernel
 
 SARSA = 0  # SARSA and SARSA(λ), Eqs. (3.1), (3.3)–(3.4)
 Q_LEARNING = 1  # Q-learning and Watkins Q(λ), Eqs. (3.2), (3.5)–(3.6)
@@ -63,6 +66,11 @@ BARTO_N_ACTIONS = 2
 @kernel
 def state_values(W, features, n_features, n_rows, out):
     """``out[row] = Σ_k W[row, features[k]]`` for every row (the actions' Q and, last, V)."""
+    if n_features == 1:  # tabular: a column read, without the inner loop's setup
+        feature = features[0]
+        for row in range(n_rows):
+            out[row] = W[row, feature]
+        return
     for row in range(n_rows):
         acc = 0.0
         for k in range(n_features):
@@ -71,19 +79,36 @@ def state_values(W, features, n_features, n_rows, out):
 
 
 @kernel
-def clear_traces(trace_row, trace_feature, trace_count, pos, learner):
+def clear_traces(trace_slot, trace_count, pos, learner):
     """Forget every trace of ``learner`` (start of an episode, or Watkins' cut)."""
+    flat_pos = flat_view(pos)
     for j in range(trace_count[learner]):
-        pos[trace_row[j], trace_feature[j]] = -1
+        flat_pos[trace_slot[j]] = -1
     trace_count[learner] = 0
 
 
 @kernel
-def _add_trace(trace_row, trace_feature, trace_value, trace_count, pos, learner, row, feature, amount):
-    """Add ``amount`` (any sign) to the trace of (row, feature); when full, evict the smallest ``|e|``."""
-    j = pos[row, feature]
+def _drop_trace(trace_slot, trace_value, flat_pos, j, n):
+    """Remove list entry ``j`` of ``n`` by moving the last entry into it; returns the new length."""
+    flat_pos[trace_slot[j]] = -1
+    n -= 1
+    if j != n:
+        trace_slot[j] = trace_slot[n]
+        trace_value[j] = trace_value[n]
+        flat_pos[trace_slot[j]] = j
+    return n
+
+
+@kernel
+def _add_trace(trace_slot, trace_value, trace_count, flat_pos, learner, slot, amount, replacing):
+    """Add ``amount`` (any sign) to the trace of ``slot``, or set it to ``amount`` when ``replacing`` (Eq. 2.4).
+
+    A new trace goes at the end of the list; when the list is full, the
+    weakest trace (smallest ``|e|``) makes room.
+    """
+    j = flat_pos[slot]
     if j >= 0:
-        trace_value[j] += amount
+        trace_value[j] = amount if replacing else trace_value[j] + amount
         return
     n = trace_count[learner]
     if n == trace_value.shape[0]:
@@ -91,27 +116,11 @@ def _add_trace(trace_row, trace_feature, trace_value, trace_count, pos, learner,
         for k in range(1, n):
             if abs(trace_value[k]) < abs(trace_value[weakest]):
                 weakest = k
-        pos[trace_row[weakest], trace_feature[weakest]] = -1
-        n -= 1
-        trace_row[weakest] = trace_row[n]
-        trace_feature[weakest] = trace_feature[n]
-        trace_value[weakest] = trace_value[n]
-        pos[trace_row[weakest], trace_feature[weakest]] = weakest
-    trace_row[n] = row
-    trace_feature[n] = feature
+        n = _drop_trace(trace_slot, trace_value, flat_pos, weakest, n)
+    trace_slot[n] = slot
     trace_value[n] = amount
-    pos[row, feature] = n
+    flat_pos[slot] = n
     trace_count[learner] = n + 1
-
-
-@kernel
-def _mark_trace(trace_row, trace_feature, trace_value, trace_count, pos, learner, row, feature, replacing):
-    """Visit (row, feature): set its trace to 1 (replacing, Eq. 2.4) or add 1 (accumulating, Eq. 2.3)."""
-    j = pos[row, feature]
-    if replacing and j >= 0:
-        trace_value[j] = 1.0
-        return
-    _add_trace(trace_row, trace_feature, trace_value, trace_count, pos, learner, row, feature, 1.0)
 
 
 @kernel
@@ -119,8 +128,7 @@ def barto_ac_update(
     learner,
     float_params,
     W,
-    trace_row,
-    trace_feature,
+    trace_slot,
     trace_value,
     trace_count,
     pos,
@@ -165,45 +173,43 @@ def barto_ac_update(
     y = 1.0 if a_t == 1 else 0.0  # the executed action: 1 pushes right
     actor_mark = (1.0 - lam_w) * (y - 0.5)
     critic_mark = 1.0 - lam_v
+    n_columns = W.shape[1]
+    flat_W = flat_view(W)
+    flat_pos = flat_view(pos)
+    critic_start = n_actions * n_columns  # slots of row n_actions (v) start here
     for k in range(n_features_t):
-        _add_trace(trace_row, trace_feature, trace_value, trace_count, pos, learner, BARTO_ACTOR_ROW, features_t[k],
-                   actor_mark)
-        _add_trace(trace_row, trace_feature, trace_value, trace_count, pos, learner, n_actions, features_t[k],
-                   critic_mark)
+        _add_trace(trace_slot, trace_value, trace_count, flat_pos, learner,
+                   BARTO_ACTOR_ROW * n_columns + features_t[k], actor_mark, False)
+        _add_trace(trace_slot, trace_value, trace_count, flat_pos, learner, critic_start + features_t[k],
+                   critic_mark, False)
 
     decay_w = 0.0 if terminal else lam_w
     decay_v = 0.0 if terminal else lam_v
     n = trace_count[learner]
     for j in range(n - 1, -1, -1):
-        row = trace_row[j]
-        feature = trace_feature[j]
-        if row == n_actions:
-            W[row, feature] += beta * delta * trace_value[j]
-            trace_value[j] *= decay_v
+        slot = trace_slot[j]
+        e = trace_value[j]
+        if slot >= critic_start:
+            flat_W[slot] += beta * delta * e
+            e *= decay_v
         else:
-            W[row, feature] += alpha * delta * trace_value[j]
-            trace_value[j] *= decay_w
-        if abs(trace_value[j]) < cutoff:  # actor traces are signed
-            pos[row, feature] = -1
-            n -= 1
-            if j != n:
-                trace_row[j] = trace_row[n]
-                trace_feature[j] = trace_feature[n]
-                trace_value[j] = trace_value[n]
-                pos[trace_row[j], trace_feature[j]] = j
+            flat_W[slot] += alpha * delta * e
+            e *= decay_w
+        trace_value[j] = e
+        if abs(e) < cutoff:  # actor traces are signed
+            n = _drop_trace(trace_slot, trace_value, flat_pos, j, n)
     trace_count[learner] = n
     return delta
 
 
-@kernel
+@kernel(inline='always')
 def td_update(
     learner,
     int_params,
     float_params,
     W,
     rho,
-    trace_row,
-    trace_feature,
+    trace_slot,
     trace_value,
     trace_count,
     pos,
@@ -225,7 +231,7 @@ def td_update(
     """
     algorithm = int_params[I_ALGORITHM]
     if algorithm == BARTO_AC:
-        return barto_ac_update(learner, float_params, W, trace_row, trace_feature, trace_value, trace_count, pos,
+        return barto_ac_update(learner, float_params, W, trace_slot, trace_value, trace_count, pos,
                                features_t, n_features_t, a_t, r_t1, values_t1, terminal, n_actions)
     replacing = int_params[I_TRACE] == REPLACING
     alpha = float_params[P_ALPHA]
@@ -260,12 +266,17 @@ def td_update(
     else:  # R_LEARNING, Eq. (3.8): undiscounted, relative to the average reward ρ
         delta = r_t1 - rho[learner] + max_t1 - q_sa
 
+    n_columns = W.shape[1]
+    flat_W = flat_view(W)
+    flat_pos = flat_view(pos)
+    critic_start = n_actions * n_columns  # slots of the critic row start here
+    # Visit (a_t, f): add 1 (accumulating, Eq. 2.3) or set it to 1 (replacing, Eq. 2.4).
     for k in range(n_features_t):
-        _mark_trace(trace_row, trace_feature, trace_value, trace_count, pos, learner, a_t, features_t[k], replacing)
+        _add_trace(trace_slot, trace_value, trace_count, flat_pos, learner, a_t * n_columns + features_t[k], 1.0,
+                   replacing)
         if algorithm == ACTOR_CRITIC:
-            _mark_trace(
-                trace_row, trace_feature, trace_value, trace_count, pos, learner, n_actions, features_t[k], replacing
-            )
+            _add_trace(trace_slot, trace_value, trace_count, flat_pos, learner, critic_start + features_t[k], 1.0,
+                       replacing)
 
     # Eq. (3.6): after a non-greedy action the history no longer informs the greedy
     # target, so Watkins' Q(λ) cuts every trace; so does the end of an episode.
@@ -273,21 +284,19 @@ def td_update(
     decay = 0.0 if cut else (lam if algorithm == R_LEARNING else gamma * lam)
     # One pass, last entry first: apply Eq. (2.11), decay (Eq. 2.13), and drop the
     # entries below the cutoff by moving the last live entry (already visited) in.
+    actor_step = alpha * delta
+    # The actor's preferences move with α, the critic's values with β; the other
+    # learners have no critic slots.
+    critic_step = beta * delta
     n = trace_count[learner]
     for j in range(n - 1, -1, -1):
-        step = alpha
-        if algorithm == ACTOR_CRITIC and trace_row[j] == n_actions:
-            step = beta  # the actor's preferences move with α, the critic's values with β
-        W[trace_row[j], trace_feature[j]] += step * delta * trace_value[j]
-        trace_value[j] *= decay
-        if trace_value[j] < cutoff:
-            pos[trace_row[j], trace_feature[j]] = -1
-            n -= 1
-            if j != n:
-                trace_row[j] = trace_row[n]
-                trace_feature[j] = trace_feature[n]
-                trace_value[j] = trace_value[n]
-                pos[trace_row[j], trace_feature[j]] = j
+        slot = trace_slot[j]
+        e = trace_value[j]
+        flat_W[slot] += (critic_step if slot >= critic_start else actor_step) * e
+        e *= decay
+        trace_value[j] = e
+        if e < cutoff:
+            n = _drop_trace(trace_slot, trace_value, flat_pos, j, n)
     trace_count[learner] = n
 
     if algorithm == R_LEARNING:

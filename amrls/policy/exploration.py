@@ -43,7 +43,7 @@ SCHEDULE_KINDS = {"constant": CONSTANT, "exponential": EXPONENTIAL, "linear": LI
 TIE_TOLERANCE = 1e-12
 
 
-@kernel
+@kernel(inline='always')
 def _n_maximisers(values, n):
     best = values[0]
     for a in range(1, n):
@@ -56,7 +56,7 @@ def _n_maximisers(values, n):
     return best, count
 
 
-@kernel
+@kernel(inline='always')
 def argmax_random(values, n, rng):
     """Index of the largest of ``values[:n]``, ties broken uniformly at random (one draw, only on a tie)."""
     best, n_best = _n_maximisers(values, n)
@@ -108,7 +108,7 @@ def action_probabilities(kind, param, values, n, out):
             out[a] += greedy_mass / n_best
 
 
-@kernel
+@kernel(inline='always')
 def sample_action(kind, param, values, n, rng, scratch):
     """Draw an action from rule ``kind`` on ``values[:n]``; ``scratch`` is a work vector of length ≥ n."""
     if kind == EPSILON_GREEDY:

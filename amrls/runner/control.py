@@ -93,7 +93,7 @@ def _featurize(feature_kinds, feature_ints, feature_floats, obs, features, count
 @kernel
 def _run_one(task, random_start, max_episodes, episode_cap, success_steps, feature_kinds, feature_ints,
              feature_floats, int_params, float_params, rule, weighted, explore, weight_method, weight_params,
-             stage_starts, stage_weights, W, rho, trace_row, trace_feature, trace_value, trace_count, pos, weights,
+             stage_starts, stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights,
              weight_memory, rng, obs, values, probs, votes, scores, ones, work, features, counts, out_steps,
              out_return, out_terminated):
     """One run (§3.2.2's learning procedure, episode after episode); returns the number of episodes run.
@@ -105,7 +105,7 @@ def _run_one(task, random_start, max_episodes, episode_cap, success_steps, featu
     n_actions = values.shape[2] - 1
     explore_kind = int(explore[0])
     for episode in range(max_episodes):
-        begin_episode(int_params, trace_row, trace_feature, trace_count, pos, weight_method, stage_starts,
+        begin_episode(int_params, trace_slot, trace_count, pos, weight_method, stage_starts,
                       stage_weights, weights, episode)
         epsilon = exploration_parameter(explore, episode)
         control_reset(task, random_start, obs, rng)
@@ -128,7 +128,7 @@ def _run_one(task, random_start, max_episodes, episode_cap, success_steps, featu
                 a_next = ensemble_select(int_params, float_params, rule, weighted, weights, explore_kind, epsilon,
                                          W, features[after], counts[after], n_actions, rng, values[after], probs,
                                          votes, scores, ones, work)
-            ensemble_learn(int_params, float_params, W, rho, trace_row, trace_feature, trace_value, trace_count, pos,
+            ensemble_learn(int_params, float_params, W, rho, trace_slot, trace_value, trace_count, pos,
                            features[now], counts[now], a, reward, values[after], a_next, terminated, n_actions)
             if terminated or steps >= episode_cap:
                 break
@@ -145,7 +145,7 @@ def _run_one(task, random_start, max_episodes, episode_cap, success_steps, featu
 @njit(cache=True, parallel=True)
 def _run_batch(task, random_start, max_episodes, episode_cap, success_steps, feature_kinds, feature_ints,
                feature_floats, max_active, int_params, float_params, rule, weighted, explore, weight_method,
-               weight_params, stage_starts, stage_weights, W, rho, trace_row, trace_feature, trace_value,
+               weight_params, stage_starts, stage_weights, W, rho, trace_slot, trace_value,
                trace_count, pos, weights, weight_memory, rng, n_actions, obs_dim, out_steps, out_return,
                out_terminated, out_episodes, out_cpu):
     m = int_params.shape[0]
@@ -154,7 +154,7 @@ def _run_batch(task, random_start, max_episodes, episode_cap, success_steps, fea
         out_episodes[r] = _run_one(
             task, random_start, max_episodes, episode_cap, success_steps, feature_kinds, feature_ints,
             feature_floats, int_params, float_params, rule, weighted, explore, weight_method, weight_params,
-            stage_starts, stage_weights, W[r], rho[r], trace_row[r], trace_feature[r], trace_value[r],
+            stage_starts, stage_weights, W[r], rho[r], trace_slot[r], trace_value[r],
             trace_count[r], pos[r], weights[r], weight_memory[r], rng[r], np.zeros(obs_dim),
             np.zeros((2, m, n_actions + 1)), np.zeros((m, n_actions)), np.zeros(m, dtype=np.int64),
             np.zeros(n_actions), np.ones(m), np.zeros((3, n_actions)), np.zeros((2, m, max_active), dtype=np.int64),

@@ -56,7 +56,7 @@ def _greedy_path_length(next_state, blocked, start, goal, cap, int_params, float
 @kernel
 def _run_one(next_state, blocked0, blocked, start, goal, step_reward, goal_reward, random_start, noise_start,
              noise_length, max_steps, int_params, float_params, rule, weighted, explore, weight_method, weight_params,
-             stage_starts, stage_weights, W, rho, trace_row, trace_feature, trace_value, trace_count, pos, weights,
+             stage_starts, stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights,
              weight_memory, rng, values, probs, votes, scores, ones, work, features, counts, out_steps, out_return,
              out_success):
     """One run: every episode of §3.2.2's learning procedure on the maze; returns the final greedy path length.
@@ -76,7 +76,7 @@ def _run_one(next_state, blocked0, blocked, start, goal, step_reward, goal_rewar
         if obstacle >= 0 and episode == noise_start + noise_length:
             blocked[obstacle] = False
             obstacle = -1
-        begin_episode(int_params, trace_row, trace_feature, trace_count, pos, weight_method, stage_starts,
+        begin_episode(int_params, trace_slot, trace_count, pos, weight_method, stage_starts,
                       stage_weights, weights, episode)
         epsilon = exploration_parameter(explore, episode)
         s = random_free_state(blocked, goal, uniform(rng)) if random_start else start
@@ -101,7 +101,7 @@ def _run_one(next_state, blocked0, blocked, start, goal, step_reward, goal_rewar
                 a_next = ensemble_select(int_params, float_params, rule, weighted, weights, explore_kind, epsilon,
                                          W, features[after], counts, n_actions, rng, values[after], probs, votes,
                                          scores, ones, work)
-            ensemble_learn(int_params, float_params, W, rho, trace_row, trace_feature, trace_value, trace_count, pos,
+            ensemble_learn(int_params, float_params, W, rho, trace_slot, trace_value, trace_count, pos,
                            features[now], counts, a, reward, values[after], a_next, terminated, n_actions)
             if terminated or steps >= max_steps:
                 break
@@ -121,7 +121,7 @@ def _run_one(next_state, blocked0, blocked, start, goal, step_reward, goal_rewar
 def _run_batch(next_state, blocked0, start, goal, step_reward, goal_reward, random_start, noise_start, noise_length,
                max_steps,
                int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
-               stage_weights, W, rho, trace_row, trace_feature, trace_value, trace_count, pos, weights, weight_memory, rng,
+               stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights, weight_memory, rng,
                out_steps, out_return, out_success, out_greedy, out_cpu):
     m = int_params.shape[0]
     n_actions = next_state.shape[1]
@@ -131,7 +131,7 @@ def _run_batch(next_state, blocked0, start, goal, step_reward, goal_reward, rand
             next_state, blocked0, blocked0.copy(), start, goal, step_reward, goal_reward, random_start, noise_start,
             noise_length, max_steps,
             int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
-            stage_weights, W[r], rho[r], trace_row[r], trace_feature[r], trace_value[r], trace_count[r], pos[r],
+            stage_weights, W[r], rho[r], trace_slot[r], trace_value[r], trace_count[r], pos[r],
             weights[r], weight_memory[r], rng[r], np.zeros((2, m, n_actions + 1)), np.zeros((m, n_actions)),
             np.zeros(m, dtype=np.int64), np.zeros(n_actions), np.ones(m), np.zeros((3, n_actions)),
             np.zeros((2, m, 1), dtype=np.int64), np.ones(m, dtype=np.int64), out_steps[r], out_return[r],

@@ -173,7 +173,7 @@ def _decide(p, pred_x, pred_y, prey_x, prey_y, width, height, depth, coding, vie
 def _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture_reward, max_steps, random_policy,
              random_when_unseen, views, offsets,
              int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
-             stage_weights, W, rho, trace_row, trace_feature, trace_value, trace_count, pos, weights, weight_memory, rng,
+             stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights, weight_memory, rng,
              env_rng, pred_x, pred_y, prey_x, prey_y, actions, next_actions, rewards, totals, values, probs, votes,
              scores, ones, work, features, counts, out_steps, out_return, out_captured):
     """One run: every episode of the pursuit domain; all buffers belong to this run alone.
@@ -207,7 +207,7 @@ def _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture
             epsilon = exploration_parameter(explore, episode)
             now = 0
             for p in range(n_pred):
-                begin_episode(int_params, trace_row[p], trace_feature[p], trace_count[p], pos[p], weight_method,
+                begin_episode(int_params, trace_slot[p], trace_count[p], pos[p], weight_method,
                               stage_starts, stage_weights, weights[p], episode)
                 actions[p] = _decide(p, pred_x, pred_y, prey_x, prey_y, width, height, depth, coding, views, offsets[p],
                                      random_when_unseen, int_params, float_params, rule, weighted, weights[p],
@@ -232,7 +232,7 @@ def _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture
                                                   work)
                 # One update per predator's transition; a shared value function thus learns n_pred times a step.
                 for p in range(n_pred):
-                    ensemble_learn(int_params, float_params, W, rho[p], trace_row[p], trace_feature[p],
+                    ensemble_learn(int_params, float_params, W, rho[p], trace_slot[p],
                                    trace_value[p], trace_count[p], pos[p], features[now, p], counts, actions[p],
                                    rewards[p], values[after, p], next_actions[p], captured, N_ACTIONS)
                 if captured or steps >= max_steps:
@@ -252,7 +252,7 @@ def _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture
 def _run_batch(width, height, depth, coding, walk_in_capture, move_reward, capture_reward, max_steps, random_policy,
                random_when_unseen, views, offsets, n_pred,
                int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
-               stage_weights, W, rho, trace_row, trace_feature, trace_value, trace_count, pos, weights, weight_memory, rng,
+               stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights, weight_memory, rng,
                env_rng, out_steps, out_return, out_captured, out_cpu):
     m = int_params.shape[0]
     for r in prange(W.shape[0]):
@@ -261,7 +261,7 @@ def _run_batch(width, height, depth, coding, walk_in_capture, move_reward, captu
         _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture_reward, max_steps, random_policy,
                  random_when_unseen, views, offsets,
                  int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
-                 stage_weights, W[r], rho[lo:hi], trace_row[lo:hi], trace_feature[lo:hi], trace_value[lo:hi],
+                 stage_weights, W[r], rho[lo:hi], trace_slot[lo:hi], trace_value[lo:hi],
                  trace_count[lo:hi], pos[lo:hi], weights[lo:hi], weight_memory[lo:hi], rng[lo:hi], env_rng[r],
                  np.zeros(n_pred, dtype=np.int64), np.zeros(n_pred, dtype=np.int64), np.zeros(1, dtype=np.int64),
                  np.zeros(1, dtype=np.int64), np.zeros(n_pred, dtype=np.int64), np.zeros(n_pred, dtype=np.int64),

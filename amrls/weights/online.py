@@ -56,7 +56,7 @@ def memory_size(m: int) -> int:
     return M_AGREE + m
 
 
-@kernel
+@kernel(inline='always')
 def update_weights(method, params, weights, votes, action, reward, memory, m):
     """One step of weight learning after the ensemble executed ``action`` and earned ``reward``.
 
