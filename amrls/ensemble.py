@@ -28,7 +28,7 @@ import numpy as np
 from amrls.utils.jit import kernel
 
 from amrls.aggregation.registry import RULES, resolve_rule
-from amrls.aggregation.rules import MAXIMAL_PROBABILITY, AVERAGE_PROBABILITY, aggregate
+from amrls.aggregation.rules import AVERAGE_PROBABILITY, MAJORITY, MAXIMAL_PROBABILITY, PLURALITY, aggregate
 from amrls.learners import kernels as lk
 from amrls.learners.spec import LearnerSpec
 from amrls.policy.exploration import (
@@ -40,7 +40,7 @@ from amrls.policy.exploration import (
     exploration_parameter,
     sample_action,
 )
-from amrls.utils.rng import make_states
+from amrls.utils.rng import make_states, randint, uniform
 from amrls.weights.online import (
     STAGED,
     WeightSpec,
@@ -236,6 +236,14 @@ def ensemble_select(
     for i in range(m):
         lk.state_values(W[i], features[i], n_features[i], n_actions + 1, values[i])
         votes[i] = argmax_random(values[i], n_actions, rng)
+    if m == 1 and explore_kind == EPSILON_GREEDY and (rule == MAJORITY or rule == PLURALITY) and (
+            not weighted or weights[0] > 0.0):
+        # A lone voter's decision wins either vote, so the scores would be one-hot on
+        # it and ε-greedy on them makes the same draws as this (the individual-learner
+        # columns of every table take this path).
+        if explore_param > 0.0 and uniform(rng) < explore_param:
+            return randint(rng, n_actions)
+        return votes[0]
     if rule == AVERAGE_PROBABILITY or rule == MAXIMAL_PROBABILITY:
         for i in range(m):
             kind = int_params[i, lk.I_POLICY]

@@ -99,6 +99,22 @@ def _drop_trace(trace_slot, trace_value, flat_pos, j, n):
     return n
 
 
+@kernel(inline='always')
+def _apply_trace(flat_W, trace_slot, trace_value, flat_pos, j, n, step, decay, cutoff):
+    """Eq. (2.11) for list entry ``j`` (``W += step · e``), then decay it (Eq. 2.13); returns the list length.
+
+    The entry is dropped once it falls below ``cutoff``.
+    """
+    slot = trace_slot[j]
+    e = trace_value[j]
+    flat_W[slot] += step * e
+    e *= decay
+    trace_value[j] = e
+    if e < cutoff:
+        n = _drop_trace(trace_slot, trace_value, flat_pos, j, n)
+    return n
+
+
 @kernel
 def _add_trace(trace_slot, trace_value, trace_count, flat_pos, learner, slot, amount, replacing):
     """Add ``amount`` (any sign) to the trace of ``slot``, or set it to ``amount`` when ``replacing`` (Eq. 2.4).
@@ -246,7 +262,7 @@ def td_update(
 
     max_t1 = 0.0
     greedy_t1 = True
-    if not terminal:
+    if not terminal and (algorithm == Q_LEARNING or algorithm == R_LEARNING):  # the greedy targets
         max_t1 = values_t1[0]
         for a in range(1, n_actions):
             max_t1 = max(max_t1, values_t1[a])
@@ -284,19 +300,14 @@ def td_update(
     decay = 0.0 if cut else (lam if algorithm == R_LEARNING else gamma * lam)
     # One pass, last entry first: apply Eq. (2.11), decay (Eq. 2.13), and drop the
     # entries below the cutoff by moving the last live entry (already visited) in.
-    actor_step = alpha * delta
-    # The actor's preferences move with α, the critic's values with β; the other
-    # learners have no critic slots.
-    critic_step = beta * delta
     n = trace_count[learner]
-    for j in range(n - 1, -1, -1):
-        slot = trace_slot[j]
-        e = trace_value[j]
-        flat_W[slot] += (critic_step if slot >= critic_start else actor_step) * e
-        e *= decay
-        trace_value[j] = e
-        if e < cutoff:
-            n = _drop_trace(trace_slot, trace_value, flat_pos, j, n)
+    if algorithm == ACTOR_CRITIC:  # the actor's preferences move with α, the critic's values with β
+        for j in range(n - 1, -1, -1):
+            step = beta * delta if trace_slot[j] >= critic_start else alpha * delta
+            n = _apply_trace(flat_W, trace_slot, trace_value, flat_pos, j, n, step, decay, cutoff)
+    else:  # one step size: a loop without the per-trace test is a quarter faster
+        for j in range(n - 1, -1, -1):
+            n = _apply_trace(flat_W, trace_slot, trace_value, flat_pos, j, n, alpha * delta, decay, cutoff)
     trace_count[learner] = n
 
     if algorithm == R_LEARNING:

@@ -45,23 +45,29 @@ TIE_TOLERANCE = 1e-12
 
 @kernel(inline='always')
 def _n_maximisers(values, n):
+    """``(best, count, first)``: the maximum of ``values[:n]``, how many tie with it, and the first of those."""
     best = values[0]
     for a in range(1, n):
         if values[a] > best:
             best = values[a]
     count = 0
+    first = 0
     for a in range(n):
         if values[a] >= best - TIE_TOLERANCE:
+            if count == 0:
+                first = a
             count += 1
-    return best, count
+    return best, count, first
 
 
 @kernel(inline='always')
 def argmax_random(values, n, rng):
     """Index of the largest of ``values[:n]``, ties broken uniformly at random (one draw, only on a tie)."""
-    best, n_best = _n_maximisers(values, n)
-    pick = randint(rng, n_best) if n_best > 1 else 0
-    for a in range(n):
+    best, n_best, first = _n_maximisers(values, n)
+    if n_best == 1:
+        return first
+    pick = randint(rng, n_best)
+    for a in range(first, n):
         if values[a] >= best - TIE_TOLERANCE:
             if pick == 0:
                 return a
@@ -97,7 +103,7 @@ def action_probabilities(kind, param, values, n, out):
         for a in range(n):
             out[a] = out[a] / total if total > 0.0 else 1.0 / n
         return
-    best, n_best = _n_maximisers(values, n)
+    best, n_best, _ = _n_maximisers(values, n)
     if kind == EPSILON_GREEDY:
         greedy_mass, spread = 1.0 - param, param / n
     else:  # SEMI_UNIFORM, Eq. (2.6)
