@@ -7,7 +7,9 @@ learners on the 162 boxes) and mountain-car SARSA(λ) on 10 tilings. The referen
 learner written as an ordinary NumPy program (a Python loop over steps, dense
 trace matrix updated with array operations), which is how it is usually written.
 Compilation is done before timing (a warm-up call), as the on-disk cache
-makes it for every later process.
+makes it for every later process, and each line is the fastest of several
+repeats (as ``timeit`` reports), the repeat least disturbed by the rest of the
+machine.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from amrls.policy import ExplorationSpec
 from amrls.features.maps import FeatureMap
 from amrls.runner.control import run_control
 from amrls.runner.maze import run_maze
+from amrls.utils.clock import best_rate
 from amrls.weights import WeightSpec
 
 EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.1, end=0.0, rate=0.95, schedule="exponential")
@@ -66,12 +69,6 @@ def numpy_sarsa_lambda(maze, episodes: int, alpha=0.1, gamma=0.95, lam=0.8, seed
     return total
 
 
-def _rate(fn):
-    start = time.perf_counter()
-    steps = fn()
-    return steps / (time.perf_counter() - start)
-
-
 def _compiled_line(spec, maze, runs, episodes, jobs):
     run_maze(spec, maze, runs=min(runs, 2), episodes=2, jobs=jobs)  # compile / load the cache
 
@@ -79,7 +76,7 @@ def _compiled_line(spec, maze, runs, episodes, jobs):
         rec = run_maze(spec, maze, runs=runs, episodes=episodes, seed=1, jobs=jobs)
         return int(rec.steps.sum())
 
-    return _rate(go)
+    return best_rate(go)
 
 
 def _control_line(spec, task, maps, runs, episodes, cap, jobs):
@@ -89,7 +86,7 @@ def _control_line(spec, task, maps, runs, episodes, cap, jobs):
         rec = run_control(spec, task, maps, runs=runs, max_episodes=episodes, episode_cap=cap, seed=1, jobs=jobs)
         return int(rec.steps.sum())
 
-    return _rate(go)
+    return best_rate(go)
 
 
 def main(runs: int = 50, quick: bool = False) -> list[tuple[str, float]]:
@@ -100,7 +97,7 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, float]]:
     amrls = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=lam) for lam in (0.01, 0.5, 0.8)),
                          rule="wbc", weights=WeightSpec("accumulative"), exploration=EXPLORATION)
     cores = numba.config.NUMBA_NUM_THREADS
-    reference = _rate(lambda: numpy_sarsa_lambda(maze, 5 if quick else 30))
+    reference = best_rate(lambda: numpy_sarsa_lambda(maze, 5 if quick else 30), repeats=1 if quick else 3)
     lines = [("reference: plain NumPy SARSA(λ), 1 run, 1 core", reference)]
     single_runs = 4 if quick else 20  # one run is ~1 ms: time several one-core runs back to back
     lines.append(("(a) SARSA(λ), 1 core", _compiled_line(single, maze, single_runs, episodes, 1)))

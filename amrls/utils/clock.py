@@ -25,3 +25,17 @@ def thread_cpu_time() -> float:
     timespec = np.zeros(2, dtype=np.int64)  # struct timespec {time_t tv_sec; long tv_nsec;}
     _clock_gettime(_THREAD_CLOCK, timespec.ctypes.data)
     return timespec[0] + 1e-9 * timespec[1]
+
+
+def best_rate(run, repeats: int = 5, timer=time.perf_counter) -> float:
+    """Steps per second of the fastest of ``repeats`` calls of ``run()``, which returns the steps it took.
+
+    As with ``timeit``, the fastest repeat is the one least disturbed by the
+    rest of the machine; the work itself is deterministic.
+    """
+    best = 0.0
+    for _ in range(repeats):
+        start = timer()
+        steps = run()
+        best = max(best, steps / (timer() - start))
+    return best

@@ -1,0 +1,19 @@
+"""Timing helpers: the thread CPU clock used by the runners and the benchmarks' best-of-N rate."""
+
+from __future__ import annotations
+
+import itertools
+
+from amrls.utils.clock import best_rate, thread_cpu_time
+
+
+def test_thread_cpu_time_advances_with_work():
+    start = thread_cpu_time()
+    total = sum(i * i for i in range(200_000))
+    assert total > 0 and thread_cpu_time() > start
+
+
+def test_best_rate_reports_the_fastest_repeat():
+    # A fake clock: the three repeats take 4 s, 1 s and 2 s for 100 steps each.
+    ticks = itertools.chain.from_iterable((t, t + d) for t, d in ((0.0, 4.0), (10.0, 1.0), (20.0, 2.0)))
+    assert best_rate(lambda: 100, repeats=3, timer=lambda: next(ticks)) == 100.0
