@@ -103,14 +103,15 @@ def _drop_trace(trace_slot, trace_value, flat_pos, j, n):
 def _apply_trace(flat_W, trace_slot, trace_value, flat_pos, j, n, step, decay, cutoff):
     """Eq. (2.11) for list entry ``j`` (``W += step · e``), then decay it (Eq. 2.13); returns the list length.
 
-    The entry is dropped once it falls below ``cutoff``.
+    The entry is dropped once ``|e|`` falls below ``cutoff`` (only the ASE's
+    actor traces are signed; every other trace is positive).
     """
     slot = trace_slot[j]
     e = trace_value[j]
     flat_W[slot] += step * e
     e *= decay
     trace_value[j] = e
-    if e < cutoff:
+    if abs(e) < cutoff:
         n = _drop_trace(trace_slot, trace_value, flat_pos, j, n)
     return n
 
@@ -203,17 +204,9 @@ def barto_ac_update(
     decay_v = 0.0 if terminal else lam_v
     n = trace_count[learner]
     for j in range(n - 1, -1, -1):
-        slot = trace_slot[j]
-        e = trace_value[j]
-        if slot >= critic_start:
-            flat_W[slot] += beta * delta * e
-            e *= decay_v
-        else:
-            flat_W[slot] += alpha * delta * e
-            e *= decay_w
-        trace_value[j] = e
-        if abs(e) < cutoff:  # actor traces are signed
-            n = _drop_trace(trace_slot, trace_value, flat_pos, j, n)
+        critic = trace_slot[j] >= critic_start  # v moves with β and decays by λ_v; w with α and λ_w
+        n = _apply_trace(flat_W, trace_slot, trace_value, flat_pos, j, n, (beta if critic else alpha) * delta,
+                         decay_v if critic else decay_w, cutoff)
     trace_count[learner] = n
     return delta
 
