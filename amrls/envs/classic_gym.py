@@ -30,43 +30,14 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium
 import numpy as np
 from gymnasium import spaces
-from gymnasium.error import ResetNeeded
 
 from amrls.envs import cartpole as cp
 from amrls.envs import mountain_car as mc
+from amrls.envs.gym_base import SteppedEnv, reset_options
 
 __all__ = ["CartPoleEnv", "MountainCarEnv"]
-
-
-def _check_render_mode(render_mode, metadata) -> None:
-    if render_mode is not None and render_mode not in metadata["render_modes"]:
-        raise ValueError(
-            f"render_mode {render_mode!r} not supported; choose one of {metadata['render_modes']} or None"
-        )
-
-
-def _check_max_episode_steps(max_episode_steps) -> int | None:
-    if max_episode_steps is None:
-        return None
-    if (
-        isinstance(max_episode_steps, (bool, np.bool_))
-        or not isinstance(max_episode_steps, (int, np.integer))
-        or max_episode_steps < 1
-    ):
-        raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
-    return int(max_episode_steps)
-
-
-def _check_action(action, space: spaces.Discrete, names: tuple[str, ...]) -> int:
-    if isinstance(action, (bool, np.bool_)) or not space.contains(action):
-        raise ValueError(
-            f"invalid action {action!r}: expected an integer in [0, {space.n}) "
-            f"({', '.join(f'{a}={name}' for a, name in enumerate(names))})"
-        )
-    return int(action)
 
 
 def _finite_state(value, size: int, what: str) -> tuple[float, ...]:
@@ -79,37 +50,17 @@ def _finite_state(value, size: int, what: str) -> tuple[float, ...]:
     return tuple(float(s) for s in state)
 
 
-class _ClassicControlEnv(gymnasium.Env):
-    """What the two wrappers share: the state tuple, the step count, the ansi-render guard."""
+class _ClassicControlEnv(SteppedEnv):
+    """What the two wrappers add to :class:`~amrls.envs.gym_base.SteppedEnv`: a float state tuple."""
 
     _state: tuple[float, ...] | None = None
-    _elapsed_steps = 0
-    max_episode_steps: int | None = None
 
     def _obs(self) -> np.ndarray:
         return np.array(self._state, dtype=np.float64)
 
     def _start(self, state) -> tuple[np.ndarray, dict[str, Any]]:
-        self._state = tuple(state)
-        self._elapsed_steps = 0
+        self._begin(tuple(state))
         return self._obs(), {}
-
-    def _checked_action(self, action) -> int:
-        if self._state is None:
-            raise ResetNeeded("call reset() before step()")
-        return _check_action(action, self.action_space, self.action_names)
-
-    def _truncated(self, terminated: bool) -> bool:
-        """Count the step; with ``max_episode_steps`` set, truncate a non-terminal step that reaches it."""
-        self._elapsed_steps += 1
-        return bool(self.max_episode_steps is not None and self._elapsed_steps >= self.max_episode_steps
-                    and not terminated)
-
-    def _can_render(self) -> bool:
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render mode; create the env with render_mode='ansi'")
-            return False
-        return True
 
     @property
     def state(self) -> tuple[float, ...] | None:
@@ -158,10 +109,8 @@ class CartPoleEnv(_ClassicControlEnv):
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
     ) -> None:
-        _check_render_mode(render_mode, self.metadata)
+        self._configure(render_mode, max_episode_steps)
         self.random_start = bool(random_start)
-        self.max_episode_steps = _check_max_episode_steps(max_episode_steps)
-        self.render_mode = render_mode
         high = np.array([2 * cp.X_THRESHOLD, np.inf, 2 * cp.THETA_THRESHOLD, np.inf], dtype=np.float64)
         self.observation_space = spaces.Box(-high, high, dtype=np.float64)
         self.action_space = spaces.Discrete(cp.N_ACTIONS)
@@ -180,10 +129,7 @@ class CartPoleEnv(_ClassicControlEnv):
             overriding ``random_start``.
         """
         super().reset(seed=seed)
-        options = options or {}
-        unknown = set(options) - {"state"}
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; the only option is 'state'")
+        options = reset_options(options, "state")
         if "state" in options:
             state = _finite_state(options["state"], 4, "the start state (x, x_dot, theta, theta_dot)")
         elif self.random_start:
@@ -242,9 +188,7 @@ class MountainCarEnv(_ClassicControlEnv):
     action_names = ("reverse", "coast", "forward")
 
     def __init__(self, max_episode_steps: int | None = None, render_mode: str | None = None) -> None:
-        _check_render_mode(render_mode, self.metadata)
-        self.max_episode_steps = _check_max_episode_steps(max_episode_steps)
-        self.render_mode = render_mode
+        self._configure(render_mode, max_episode_steps)
         self.observation_space = spaces.Box(
             np.array([mc.MIN_POSITION, -mc.MAX_SPEED]), np.array([mc.MAX_POSITION, mc.MAX_SPEED]), dtype=np.float64
         )
@@ -265,10 +209,7 @@ class MountainCarEnv(_ClassicControlEnv):
             ``{"state": (x, v)}`` starts there (inside the observation bounds).
         """
         super().reset(seed=seed)
-        options = options or {}
-        unknown = set(options) - {"state"}
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; the only option is 'state'")
+        options = reset_options(options, "state")
         if "state" in options:
             state = _finite_state(options["state"], 2, "the start state (x, v)")
             if not self.observation_space.contains(np.array(state)):

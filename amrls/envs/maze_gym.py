@@ -19,11 +19,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import numpy as np
 from gymnasium import spaces
-from gymnasium.error import ResetNeeded
 
+from amrls.envs.gym_base import SteppedEnv, reset_options
 from amrls.envs.maze import (
     ACTION_NAMES,
     DEFAULT_MAZE,
@@ -38,7 +37,7 @@ from amrls.envs.maze import (
 __all__ = ["MazeEnv"]
 
 
-class MazeEnv(gymnasium.Env):
+class MazeEnv(SteppedEnv):
     """Maze world (§5.1): reach the goal cell in as few steps as possible.
 
     Observation: the state index, ``row_from_bottom * width + col``
@@ -72,6 +71,7 @@ class MazeEnv(gymnasium.Env):
     # render_fps is only read by Gymnasium's checker and video wrappers; without
     # it check_env warns. 4 is FrozenLake's value.
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
+    action_names = ACTION_NAMES
 
     def __init__(
         self,
@@ -82,25 +82,16 @@ class MazeEnv(gymnasium.Env):
         step_reward: float = STEP_REWARD,
         goal_reward: float = GOAL_REWARD,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode {render_mode!r} not supported; choose one of {self.metadata['render_modes']} or None"
-            )
-        if max_episode_steps is not None and int(max_episode_steps) < 1:
-            raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
+        self._configure(render_mode, max_episode_steps)
         if not (np.isfinite(step_reward) and np.isfinite(goal_reward)):
             raise ValueError(f"rewards must be finite numbers, got {step_reward!r} and {goal_reward!r}")
         self.step_reward, self.goal_reward = float(step_reward), float(goal_reward)
         self.layout = maze if isinstance(maze, MazeLayout) else load_maze(maze)
         self.random_start = bool(random_start)
-        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
-        self.render_mode = render_mode
         self.observation_space = spaces.Discrete(self.layout.n_states)
         self.action_space = spaces.Discrete(self.layout.n_actions)
         # The layout's arrays are read-only; obstacles change a private copy.
         self._blocked = self.layout.blocked.copy()
-        self._state: int | None = None
-        self._elapsed_steps = 0
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -117,10 +108,7 @@ class MazeEnv(gymnasium.Env):
             state, overriding the map's start and ``random_start``.
         """
         super().reset(seed=seed)
-        options = options or {}
-        unknown = set(options) - {"start"}
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; the only option is 'start'")
+        options = reset_options(options, "start")
         if "start" in options:
             start = self.layout.validate_state(options["start"])
             if self._blocked[start] or start == self.layout.goal:
@@ -133,38 +121,22 @@ class MazeEnv(gymnasium.Env):
             start = self.layout.start
             if self._blocked[start]:
                 raise RuntimeError(f"the start state {start} is blocked")
-        self._state = start
-        self._elapsed_steps = 0
+        self._begin(start)
         return start, {}
 
     def step(self, action) -> tuple[int, float, bool, bool, dict[str, Any]]:
         """Apply ``action`` through the compiled :func:`~amrls.envs.maze.maze_step`."""
-        if self._state is None:
-            raise ResetNeeded("call reset() before step()")
-        if isinstance(action, (bool, np.bool_)) or not self.action_space.contains(action):
-            raise ValueError(
-                f"invalid action {action!r}: expected an integer in [0, {self.layout.n_actions}) "
-                f"({', '.join(f'{a}={name}' for a, name in enumerate(ACTION_NAMES))})"
-            )
+        action = self._checked_action(action)
         new_state, reward, terminated = maze_step(
-            self.layout.next_state, self._blocked, self.layout.goal, self._state, int(action),
+            self.layout.next_state, self._blocked, self.layout.goal, self._state, action,
             self.step_reward, self.goal_reward,
         )
         self._state = int(new_state)
-        self._elapsed_steps += 1
-        truncated = (
-            self.max_episode_steps is not None
-            and self._elapsed_steps >= self.max_episode_steps
-            and not terminated
-        )
-        return self._state, float(reward), bool(terminated), bool(truncated), {}
+        return self._state, float(reward), bool(terminated), self._truncated(bool(terminated)), {}
 
     def render(self) -> str | None:
         """The maze drawing (``"ansi"`` mode) with the agent drawn as ``@``."""
-        if self.render_mode is None:
-            gymnasium.logger.warn(
-                "render() called without a render mode; create the env with render_mode='ansi'"
-            )
+        if not self._can_render():
             return None
         return self.layout.render(agent=self._state, blocked=self._blocked)
 

@@ -145,6 +145,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from amrls.envs.maze import ACTION_NAMES, DOWN, LEFT, RIGHT, UP  # the same four moves
 from amrls.utils.jit import kernel
 from amrls.utils.rng import make_states, randint
 
@@ -187,9 +188,6 @@ __all__ = [
     "shared_prey_offset",
 ]
 
-LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
-ACTION_NAMES = ("left", "down", "right", "up")
-"""The moves, as in :mod:`amrls.envs.maze` (same values)."""
 
 DEFAULT_WIDTH = 10
 DEFAULT_HEIGHT = 10
