@@ -12,6 +12,7 @@ import pytest
 
 from amrls.experiments import EXPERIMENTS, STUDIES, STUDY_SIZES, reproduce, studies_for
 from amrls.experiments import pursuit as P
+from amrls.experiments.plotting import moving_average
 
 IDS = ["table-5.4", "table-5.5", "table-5.6", "figure-5.6"]
 STUDY_KEYS = ["pursuit-cooperation", "pursuit-lambda", "pursuit-strategies"]
@@ -75,7 +76,7 @@ def test_conditions_follow_the_text():
 
 
 def test_moving_average():
-    np.testing.assert_allclose(P.moving_average(np.array([1.0, 3, 5, 7]), 2), [1, 2, 4, 6])
+    np.testing.assert_allclose(moving_average(np.array([1.0, 3, 5, 7]), 2), [1, 2, 4, 6])
 
 
 # --------------------------------------------------------------------------- reproduce

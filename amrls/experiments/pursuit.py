@@ -64,7 +64,7 @@ from pathlib import Path
 import numpy as np
 
 from amrls.ensemble import EnsembleSpec
-from amrls.experiments import plotting as _plotting  # noqa: F401  (selects matplotlib's Agg backend)
+from amrls.experiments.plotting import learning_curves
 from amrls.experiments.base import Experiment, Record, Study, mean_std
 from amrls.learners import LearnerSpec
 from amrls.policy import ExplorationSpec
@@ -231,44 +231,8 @@ def _summarize_5_6_figure(results, exp):
     return out
 
 
-def moving_average(values: np.ndarray, window: int) -> np.ndarray:
-    """Trailing mean over the last ``window`` entries (fewer at the start), same length as ``values``."""
-    csum = np.cumsum(np.asarray(values, dtype=np.float64))
-    out = csum.copy()
-    out[window:] = csum[window:] - csum[:-window]
-    counts = np.minimum(np.arange(1, len(values) + 1), window)
-    return out / counts
-
-
+YLABEL = "steps per capture"
 COLOURS = {RANDOM: "0.45", NO_COOPERATION: "tab:blue", SENSATION: "tab:green", POLICIES: "tab:red"}
-
-
-def pursuit_curves(path: Path, curves: dict[str, np.ndarray], *, title: str, window: int = 20,
-                   episodes: tuple[int, int] | None = None, log: bool = False,
-                   hline: float | None = None, hline_label: str = "") -> Path:
-    """Per-episode mean over runs of each ``(runs, episodes)`` array, as a ``window``-episode trailing moving average."""
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
-    for label, steps in curves.items():
-        mean = moving_average(np.asarray(steps, dtype=float).mean(axis=0), window)
-        x = np.arange(1, mean.size + 1)
-        lo, hi = episodes if episodes else (1, mean.size)
-        keep = (x >= lo) & (x <= hi)
-        ax.plot(x[keep], mean[keep], label=label, color=COLOURS.get(label), lw=1.6 if label.startswith("AMRLS") else 1.1)
-    if hline is not None:
-        ax.axhline(hline, color="k", ls=":", lw=1, label=hline_label)
-    if log:
-        ax.set_yscale("log")
-    ax.set_xlabel("episode")
-    ax.set_ylabel("steps per capture")
-    ax.set_title(f"{title}\n(mean over runs, {window}-episode moving average)", fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
 
 
 def _figures_5_6(results, out_dir: Path):
@@ -276,11 +240,11 @@ def _figures_5_6(results, out_dir: Path):
     curves = {k: v.steps for k, v in study.items()}
     learners = {k: v for k, v in curves.items() if k != RANDOM}
     return [
-        pursuit_curves(out_dir / "figure-5.6a.png", curves, window=10, episodes=(1, 500), log=True, hline=PAPER_RANDOM,
-                       hline_label="published random baseline (101.06)",
-                       title="Fig. 5.6(a): random predators vs. Q(λ=0.5) learners, episodes 1-500"),
-        pursuit_curves(out_dir / "figure-5.6b.png", learners, window=50, episodes=(100, EPISODES),
-                       title=f"Fig. 5.6(b): the learners, episodes 100-{EPISODES}"),
+        learning_curves(out_dir / "figure-5.6a.png", curves, window=10, episodes=(1, 500), log=True, hline=PAPER_RANDOM,
+                        hline_label="published random baseline (101.06)", ylabel=YLABEL, colours=COLOURS,
+                        title="Fig. 5.6(a): random predators vs. Q(λ=0.5) learners, episodes 1-500"),
+        learning_curves(out_dir / "figure-5.6b.png", learners, window=50, episodes=(100, EPISODES), ylabel=YLABEL,
+                        colours=COLOURS, title=f"Fig. 5.6(b): the learners, episodes 100-{EPISODES}"),
     ]
 
 
