@@ -32,6 +32,38 @@ def test_subset_with_first_run_gives_the_same_rows():
     assert np.array_equal(make_states(7, 2)[1], make_states(7, 20)[1])
 
 
+@pytest.mark.parametrize("seed", [0, 1, 12345, 2**32 - 1, 2**32, 2**63 + 11, 2**128 - 1])
+@pytest.mark.parametrize("stream", [None, 0, 3, 2**40])
+def test_states_are_numpys_seed_sequence_children(seed, stream):
+    # make_states hashes all children at once; it must give, word for word, what
+    # SeedSequence(seed).spawn(...)[r].generate_state(4, uint64) gives (a 128-bit seed
+    # is what an unseeded SeedSequence draws, as the PettingZoo env uses).
+    entropy = seed if stream is None else [seed, stream]
+    children = np.random.SeedSequence(entropy).spawn(12)
+    expected = np.array([child.generate_state(4, dtype=np.uint64) for child in children])
+    assert np.array_equal(make_states(seed, 12, stream=stream), expected)
+    assert np.array_equal(make_states(seed, 5, first_run=7, stream=stream), expected[7:])
+
+
+def test_the_last_run_index_is_numpys_too():
+    last = 2**32 - 1  # the largest child index one 32-bit spawn-key word holds
+    expected = np.random.SeedSequence(9, spawn_key=(last,)).generate_state(4, dtype=np.uint64)
+    assert np.array_equal(make_states(9, 1, first_run=last)[0], expected)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "3", None])
+def test_bad_seed_is_one_clear_error(bad):
+    with pytest.raises(ValueError, match="seed must be an integer"):
+        make_states(bad, 2)
+
+
+def test_bad_stream_and_run_range_are_clear_errors():
+    with pytest.raises(ValueError, match="stream must be an integer"):
+        make_states(1, 2, stream=-3)
+    with pytest.raises(ValueError, match="below 2\\*\\*32"):
+        make_states(1, 2, first_run=2**32 - 1)
+
+
 def test_uniform_is_in_unit_interval_with_mean_one_half():
     u = draws(make_states(1, 1)[0], 20_000)
     assert (u >= 0).all() and (u < 1).all()
