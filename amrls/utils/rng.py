@@ -11,9 +11,10 @@ Python ``SeedSequence`` object per child and then hashes its state out, about
 25 µs per run, which was most of the setup of a short batch (0.6 ms of a
 30 ms benchmark call). :func:`make_states` applies the same hash
 (``numpy/random/bit_generator.pyx``: ``mix_entropy`` and ``generate_state``,
-O'Neill's ``seed_seq_fe``) to a vector of children in uint32 array
-arithmetic; ``tests/test_rng.py`` checks it word for word against
-``SeedSequence`` itself.
+O'Neill's ``seed_seq_fe``) to every child in one compiled loop, on 32-bit
+words held in uint64 and masked (numba widens uint32 products); it takes
+about 16 µs for 20 runs. ``tests/test_rng.py`` checks it word for word
+against ``SeedSequence`` itself.
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ def _hashmix(value, hash_const):
 
 @kernel
 def _mix(x, y):
+    """SeedSequence's ``mix`` of two 32-bit words held in uint64."""
     result = (np.uint64(_MIX_MULT_L) * x - np.uint64(_MIX_MULT_R) * y) & np.uint64(_MASK32)
     return result ^ (result >> np.uint64(_XSHIFT))
 
