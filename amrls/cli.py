@@ -146,6 +146,7 @@ def reproduce(ids, runs, seed, jobs, out):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from amrls.experiments import STUDIES, STUDY_SIZES, reproduce as run, resolve_ids, studies_for
+    from amrls.experiments.base import format_number
 
     try:
         ids = resolve_ids(list(ids))
@@ -161,8 +162,9 @@ def reproduce(ids, runs, seed, jobs, out):
     for exp_id, (records, figures) in written.items():
         click.echo(f"{exp_id}: {out / exp_id / 'report.md'} ({len(records)} numbers, {len(figures)} figures)")
         for rec in records:
-            paper = "" if rec.paper is None else f"   paper {rec.paper:g}"
-            click.echo(f"  {rec.row:>22} | {rec.column:<12} {rec.mean:9.2f} ± {rec.std:<8.2f}{paper}")
+            paper = "" if rec.paper is None else f"   paper {format_number(rec.paper)}"
+            click.echo(f"  {rec.row:>22} | {rec.column:<12} {format_number(rec.mean):>9} ± "
+                       f"{format_number(rec.std):<9}{paper}")
 
 
 LEARNER_HELP = ("A learner as ALGORITHM[:key=value,...], repeatable; e.g. sarsa_lambda:lam=0.5,alpha=0.1. "

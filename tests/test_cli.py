@@ -103,6 +103,18 @@ def test_reproduce_table_5_1(capsys, tmp_path):
     assert "table-5.1" in out
 
 
+def test_reproduce_prints_small_numbers_to_four_significant_digits(capsys, tmp_path):
+    # CPU times are milliseconds per run: the console summary must not round them to 0.00.
+    code, out, err = run(capsys, "reproduce", "table-5.3", "--runs", 2, "--out", tmp_path)
+    assert code == 0, err
+    cpu = [rec for rec in _summary(tmp_path / "table-5.3" / "summary.json") if rec["row"] == "CPU time (s)"]
+    assert len(cpu) == 4 and all(0 < rec["mean"] < 1 for rec in cpu)
+    lines = [line for line in out.splitlines() if "CPU time (s)" in line]
+    assert len(lines) == 4
+    for rec, line in zip(cpu, lines):
+        assert rec["column"] in line and f"{rec['mean']:.4g} ± " in line, line
+
+
 def test_reproduce_figure_5_2_writes_pngs(capsys, tmp_path):
     code, _, err = run(capsys, "reproduce", "figure-5.2", "--runs", 2, "--out", tmp_path)
     assert code == 0, err

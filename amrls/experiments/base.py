@@ -76,7 +76,8 @@ def write_episodes_csv(path: Path, study_results: dict[str, dict[str, Any]]) -> 
                     writer.writerow([study_key, condition, *rows])
 
 
-def _fmt(value: float | None) -> str:
+def format_number(value: float | None) -> str:
+    """A measured or published number to four significant digits (CPU times are milliseconds); "—" for none."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "—"
     return f"{value:.4g}"
@@ -92,8 +93,9 @@ def write_report(path: Path, experiment: Experiment, records: list[Record], figu
     lines += ["| row | column | metric | measured mean | measured std | paper mean | paper std | runs |",
               "|---|---|---|---|---|---|---|---|"]
     for rec in records:
-        lines.append(f"| {rec.row} | {rec.column} | {rec.metric} | {_fmt(rec.mean)} | {_fmt(rec.std)} | "
-                     f"{_fmt(rec.paper)} | {_fmt(rec.paper_std)} | {rec.runs} |")
+        lines.append(f"| {rec.row} | {rec.column} | {rec.metric} | {format_number(rec.mean)} | "
+                     f"{format_number(rec.std)} | {format_number(rec.paper)} | {format_number(rec.paper_std)} | "
+                     f"{rec.runs} |")
     if experiment.comparison:
         lines += ["", "## Measured against published", "", experiment.comparison]
     for fig in figures:
