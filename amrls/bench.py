@@ -7,9 +7,10 @@ learners on the 162 boxes) and mountain-car SARSA(λ) on 10 tilings. The referen
 learner written as an ordinary NumPy program (a Python loop over steps, dense
 trace matrix updated with array operations), which is how it is usually written.
 Compilation is done before timing (a warm-up call), as the on-disk cache
-makes it for every later process, and each line is the fastest of several
+makes it for every later process. Each line gives the fastest of several
 repeats (as ``timeit`` reports), the repeat least disturbed by the rest of the
-machine.
+machine, and beside it the median repeat, which shows how much the machine
+moved the others.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from amrls.policy import ExplorationSpec
 from amrls.features.maps import FeatureMap
 from amrls.runner.control import run_control
 from amrls.runner.maze import run_maze
-from amrls.utils.clock import best_rate
+from amrls.utils.clock import Rates, measure_rates
 from amrls.weights import WeightSpec
 
 EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.1, end=0.0, rate=0.95, schedule="exponential")
@@ -76,7 +77,7 @@ def _compiled_line(spec, maze, runs, episodes, jobs):
         rec = run_maze(spec, maze, runs=runs, episodes=episodes, seed=1, jobs=jobs)
         return int(rec.steps.sum())
 
-    return best_rate(go)
+    return measure_rates(go)
 
 
 def _control_line(spec, task, maps, runs, episodes, cap, jobs):
@@ -86,10 +87,10 @@ def _control_line(spec, task, maps, runs, episodes, cap, jobs):
         rec = run_control(spec, task, maps, runs=runs, max_episodes=episodes, episode_cap=cap, seed=1, jobs=jobs)
         return int(rec.steps.sum())
 
-    return best_rate(go)
+    return measure_rates(go)
 
 
-def main(runs: int = 50, quick: bool = False) -> list[tuple[str, float]]:
+def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
     maze = load_maze("amrls10x10")
     episodes = 20 if quick else 100
     single = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=0.8),), rule="wmv",
@@ -97,7 +98,7 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, float]]:
     amrls = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=lam) for lam in (0.01, 0.5, 0.8)),
                          rule="wbc", weights=WeightSpec("accumulative"), exploration=EXPLORATION)
     cores = numba.config.NUMBA_NUM_THREADS
-    reference = best_rate(lambda: numpy_sarsa_lambda(maze, 5 if quick else 30), repeats=1 if quick else 3)
+    reference = measure_rates(lambda: numpy_sarsa_lambda(maze, 5 if quick else 30), repeats=1 if quick else 3)
     lines = [("reference: plain NumPy SARSA(λ), 1 run, 1 core", reference)]
     single_runs = 4 if quick else 20  # one run is ~1 ms: time several one-core runs back to back
     lines.append(("(a) SARSA(λ), 1 core", _compiled_line(single, maze, single_runs, episodes, 1)))
@@ -125,7 +126,7 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, float]]:
 
     lines.append(("pursuit 2 predators × AMRLS 3×Q(λ), 1 core", bench_pursuit(episodes=60 if quick else 300)))
     width = max(len(name) for name, _ in lines)
-    print(f"{'benchmark':<{width}}  {'env-steps/s':>14}  {'× NumPy':>8}")
-    for name, rate in lines:
-        print(f"{name:<{width}}  {rate:14,.0f}  {rate / reference:8.1f}")
+    print(f"{'benchmark':<{width}}  {'env-steps/s':>14}  {'median':>14}  {'× NumPy':>8}")
+    for name, rates in lines:
+        print(f"{name:<{width}}  {rates.best:14,.0f}  {rates.median:14,.0f}  {rates.best / reference.best:8.1f}")
     return lines

@@ -386,6 +386,6 @@ def test_other_codings_and_sizes_run():
     assert rec.captured.all()
 
 
-def test_bench_pursuit_returns_a_rate():
-    rate = bench_pursuit(episodes=5)
-    assert np.isfinite(rate) and rate > 0
+def test_bench_pursuit_returns_rates():
+    rates = bench_pursuit(episodes=5)
+    assert np.isfinite(rates.best) and rates.best >= rates.median > 0

@@ -104,7 +104,7 @@ from amrls.envs.pursuit import (
 from amrls.learners import LearnerSpec
 from amrls.policy.exploration import exploration_parameter
 from amrls.runner.threads import numba_threads
-from amrls.utils.clock import best_rate, thread_cpu_time
+from amrls.utils.clock import Rates, measure_rates, thread_cpu_time
 from amrls.utils.jit import kernel
 from amrls.utils.rng import make_states, randint
 from amrls.weights.online import end_episode_weights, update_weights
@@ -499,8 +499,8 @@ def run_random_pursuit(*, config: PursuitConfig | None = None, runs: int, episod
 
 
 def bench_pursuit(spec: EnsembleSpec | None = None, *, cooperation: str | Sequence[str] = "independent",
-                  runs: int = 1, episodes: int = 300, jobs: int | None = 1, seed: int = 1, repeats: int = 3) -> float:
-    """Env-steps per second of :func:`run_pursuit` (one env step moves every predator and the prey), best of ``repeats``.
+                  runs: int = 1, episodes: int = 300, jobs: int | None = 1, seed: int = 1, repeats: int = 3) -> Rates:
+    """Env-steps per second of :func:`run_pursuit` (one env step moves every predator and the prey) over ``repeats``.
 
     Default: one run, one core, of two predators each driven by AMRLS of three
     Watkins Q(λ) learners (λ = 0.1, 0.5, 0.8) with majority voting. A short
@@ -515,4 +515,4 @@ def bench_pursuit(spec: EnsembleSpec | None = None, *, cooperation: str | Sequen
         return float(run_pursuit(spec, cooperation=cooperation, runs=runs, episodes=episodes, seed=seed,
                                  jobs=jobs).steps.sum())
 
-    return best_rate(measured_steps, repeats)
+    return measure_rates(measured_steps, repeats)

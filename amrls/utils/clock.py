@@ -10,7 +10,9 @@ conventions pass a pointer anyway.
 
 from __future__ import annotations
 
+import statistics
 import time
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, types
@@ -27,15 +29,26 @@ def thread_cpu_time() -> float:
     return timespec[0] + 1e-9 * timespec[1]
 
 
-def best_rate(run, repeats: int = 5, timer=time.perf_counter) -> float:
-    """Steps per second of the fastest of ``repeats`` calls of ``run()``, which returns the steps it took.
+class Rates(NamedTuple):
+    """Steps per second over several repeats of the same work: the fastest repeat and the median one."""
+
+    best: float
+    median: float
+
+
+def measure_rates(run, repeats: int = 5, timer=time.perf_counter) -> Rates:
+    """Steps per second of ``repeats`` calls of ``run()``, which returns the steps it took.
 
     As with ``timeit``, the fastest repeat is the one least disturbed by the
-    rest of the machine; the work itself is deterministic.
+    rest of the machine (the work itself is deterministic); the median says
+    how much the machine moved the others.
     """
-    best = 0.0
+    if repeats < 1:
+        raise ValueError(f"repeats must be ≥ 1, got {repeats}")
+    rates = []
     for _ in range(repeats):
         start = timer()
         steps = run()
-        best = max(best, steps / (timer() - start))
-    return best
+        rates.append(steps / (timer() - start))
+    return Rates(max(rates), statistics.median(rates))
+
