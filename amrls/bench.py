@@ -15,6 +15,7 @@ moved the others.
 
 from __future__ import annotations
 
+import statistics
 import time
 
 import numba
@@ -31,6 +32,13 @@ from amrls.utils.clock import Rates, measure_rates
 from amrls.weights import WeightSpec
 
 EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.1, end=0.0, rate=0.95, schedule="exponential")
+# The two per-core lines of issue #2 and their targets on the project's machine (env-steps/s, one core).
+SINGLE = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=0.8),), rule="wmv",
+                      exploration=EXPLORATION)
+AMRLS_WBC = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=lam) for lam in (0.01, 0.5, 0.8)),
+                         rule="wbc", weights=WeightSpec("accumulative"), exploration=EXPLORATION)
+PER_CORE_TARGETS = {"(a) SARSA(λ), 1 core": 10e6, "(b) AMRLS 3×SARSA(λ) WBC, 1 core": 3e6}
+SINGLE_CORE_RUNS = 20  # one run is ~1 ms: time several one-core runs back to back
 
 
 def numpy_sarsa_lambda(maze, episodes: int, alpha=0.1, gamma=0.95, lam=0.8, seed=0) -> int:
@@ -70,6 +78,14 @@ def numpy_sarsa_lambda(maze, episodes: int, alpha=0.1, gamma=0.95, lam=0.8, seed
     return total
 
 
+def per_core_rates(episodes: int = 100) -> dict[str, Rates]:
+    """Lines (a) and (b) on one core, timed as :func:`main` times them (``benchmarks/spread.py`` runs this in
+    fresh processes)."""
+    maze = load_maze("amrls10x10")
+    specs = dict(zip(PER_CORE_TARGETS, (SINGLE, AMRLS_WBC)))
+    return {name: _compiled_line(spec, maze, SINGLE_CORE_RUNS, episodes, 1) for name, spec in specs.items()}
+
+
 def _compiled_line(spec, maze, runs, episodes, jobs):
     run_maze(spec, maze, runs=min(runs, 2), episodes=2, jobs=jobs)  # compile / load the cache
 
@@ -93,14 +109,11 @@ def _control_line(spec, task, maps, runs, episodes, cap, jobs):
 def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
     maze = load_maze("amrls10x10")
     episodes = 20 if quick else 100
-    single = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=0.8),), rule="wmv",
-                          exploration=EXPLORATION)
-    amrls = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=lam) for lam in (0.01, 0.5, 0.8)),
-                         rule="wbc", weights=WeightSpec("accumulative"), exploration=EXPLORATION)
+    single, amrls = SINGLE, AMRLS_WBC
     cores = numba.config.NUMBA_NUM_THREADS
     reference = measure_rates(lambda: numpy_sarsa_lambda(maze, 5 if quick else 30), repeats=1 if quick else 3)
     lines = [("reference: plain NumPy SARSA(λ), 1 run, 1 core", reference)]
-    single_runs = 4 if quick else 20  # one run is ~1 ms: time several one-core runs back to back
+    single_runs = 4 if quick else SINGLE_CORE_RUNS
     lines.append(("(a) SARSA(λ), 1 core", _compiled_line(single, maze, single_runs, episodes, 1)))
     lines.append((f"(a) SARSA(λ), {runs} runs, {cores} cores", _compiled_line(single, maze, runs, episodes, cores)))
     lines.append(("(b) AMRLS 3×SARSA(λ) WBC, 1 core", _compiled_line(amrls, maze, single_runs, episodes, 1)))
@@ -130,3 +143,15 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
     for name, rates in lines:
         print(f"{name:<{width}}  {rates.best:14,.0f}  {rates.median:14,.0f}  {rates.best / reference.best:8.1f}")
     return lines
+
+
+def spread(processes: list[dict[str, Rates]]) -> list[tuple[str, float, float, float, int]]:
+    """Per line over the processes: ``(name, lowest, median, highest fastest-repeat rate, processes at the
+    target or above)`` (the count is −1 for a line without a target)."""
+    rows = []
+    for name in processes[0]:
+        best = [p[name].best for p in processes]
+        target = PER_CORE_TARGETS.get(name)
+        at_target = -1 if target is None else sum(rate >= target for rate in best)
+        rows.append((name, min(best), statistics.median(best), max(best), at_target))
+    return rows

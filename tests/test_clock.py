@@ -25,3 +25,4 @@ def test_measure_rates_reports_the_fastest_and_the_median_repeat():
 def test_measure_rates_needs_a_repeat():
     with pytest.raises(ValueError, match="repeats must be ≥ 1"):
         measure_rates(lambda: 1, repeats=0)
+
