@@ -29,7 +29,10 @@ if __name__ == "__main__":
     # idle worker threads of its own compete with the children for the cores.
     processes = []
     for i in range(args.processes):
-        child = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, check=True)
+        child = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True)
+        if child.returncode != 0:
+            last = child.stderr.strip().splitlines()[-1:] or ["no output"]
+            sys.exit(f"spread.py: process {i + 1} failed: {last[0]}")
         processes.append({name: Rates(*rates) for name, rates in json.loads(child.stdout).items()})
         print(f"process {i + 1}/{args.processes}: " + "; ".join(f"{name} {rates.best:,.0f}"
                                                                   for name, rates in processes[-1].items()))
