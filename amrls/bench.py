@@ -37,7 +37,8 @@ SINGLE = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=0.
                       exploration=EXPLORATION)
 AMRLS_WBC = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=lam) for lam in (0.01, 0.5, 0.8)),
                          rule="wbc", weights=WeightSpec("accumulative"), exploration=EXPLORATION)
-PER_CORE_TARGETS = {"(a) SARSA(λ), 1 core": 10e6, "(b) AMRLS 3×SARSA(λ) WBC, 1 core": 3e6}
+SINGLE_LINE, AMRLS_LINE = "(a) SARSA(λ), 1 core", "(b) AMRLS 3×SARSA(λ) WBC, 1 core"
+PER_CORE_TARGETS = {SINGLE_LINE: 10e6, AMRLS_LINE: 3e6}
 SINGLE_CORE_RUNS = 20  # one run is ~1 ms: time several one-core runs back to back
 
 
@@ -82,8 +83,8 @@ def per_core_rates(episodes: int = 100) -> dict[str, Rates]:
     """Lines (a) and (b) on one core, timed as :func:`main` times them (``benchmarks/spread.py`` runs this in
     fresh processes)."""
     maze = load_maze("amrls10x10")
-    specs = dict(zip(PER_CORE_TARGETS, (SINGLE, AMRLS_WBC)))
-    return {name: _compiled_line(spec, maze, SINGLE_CORE_RUNS, episodes, 1) for name, spec in specs.items()}
+    return {name: _compiled_line(spec, maze, SINGLE_CORE_RUNS, episodes, 1)
+            for name, spec in ((SINGLE_LINE, SINGLE), (AMRLS_LINE, AMRLS_WBC))}
 
 
 def _compiled_line(spec, maze, runs, episodes, jobs):
@@ -109,16 +110,15 @@ def _control_line(spec, task, maps, runs, episodes, cap, jobs):
 def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
     maze = load_maze("amrls10x10")
     episodes = 20 if quick else 100
-    single, amrls = SINGLE, AMRLS_WBC
     cores = numba.config.NUMBA_NUM_THREADS
     reference = measure_rates(lambda: numpy_sarsa_lambda(maze, 5 if quick else 30), repeats=1 if quick else 3)
     lines = [("reference: plain NumPy SARSA(λ), 1 run, 1 core", reference)]
     single_runs = 4 if quick else SINGLE_CORE_RUNS
-    lines.append(("(a) SARSA(λ), 1 core", _compiled_line(single, maze, single_runs, episodes, 1)))
-    lines.append((f"(a) SARSA(λ), {runs} runs, {cores} cores", _compiled_line(single, maze, runs, episodes, cores)))
-    lines.append(("(b) AMRLS 3×SARSA(λ) WBC, 1 core", _compiled_line(amrls, maze, single_runs, episodes, 1)))
+    lines.append((SINGLE_LINE, _compiled_line(SINGLE, maze, single_runs, episodes, 1)))
+    lines.append((f"(a) SARSA(λ), {runs} runs, {cores} cores", _compiled_line(SINGLE, maze, runs, episodes, cores)))
+    lines.append((AMRLS_LINE, _compiled_line(AMRLS_WBC, maze, single_runs, episodes, 1)))
     lines.append((f"(b) AMRLS 3×SARSA(λ) WBC, {runs} runs, {cores} cores",
-                  _compiled_line(amrls, maze, runs, episodes, cores)))
+                  _compiled_line(AMRLS_WBC, maze, runs, episodes, cores)))
     # Issue #3 lines: cart-pole AMRLS of three learners on Barto's boxes, mountain car SARSA(λ) on 10 tilings.
     cart = EnsembleSpec((LearnerSpec("ac_lambda", alpha=0.5, beta=0.5, lam=0.7), LearnerSpec("q_lambda", alpha=0.5, lam=0.7),
                          LearnerSpec("sarsa_lambda", alpha=0.5, lam=0.7)), rule="wmv", exploration=ExplorationSpec(start=0.01))

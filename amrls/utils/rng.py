@@ -44,10 +44,13 @@ def _uint32_words(value: int) -> list[int]:
 
 
 @kernel
-def _hashmix(value, hash_const):
-    """SeedSequence's ``hashmix`` on 32-bit words held in uint64; returns ``(hashed value, next hash constant)``."""
+def _hashmix(value, hash_const, multiplier):
+    """SeedSequence's ``hashmix`` on 32-bit words held in uint64; returns ``(hashed value, next hash constant)``.
+
+    ``mix_entropy`` advances the constant by ``_MULT_A``, ``generate_state`` by ``_MULT_B``.
+    """
     value = (value ^ hash_const) & np.uint64(_MASK32)
-    hash_const = (hash_const * np.uint64(_MULT_A)) & np.uint64(_MASK32)
+    hash_const = (hash_const * np.uint64(multiplier)) & np.uint64(_MASK32)
     value = (value * hash_const) & np.uint64(_MASK32)
     return value ^ (value >> np.uint64(_XSHIFT)), hash_const
 
@@ -68,25 +71,23 @@ def _spawned_states(run_words, first_child, pool, out):
         child = np.uint64(first_child + r)
         hash_const = np.uint64(_INIT_A)
         for i in range(_POOL_SIZE):  # mix_entropy
-            pool[i], hash_const = _hashmix(run_words[i], hash_const)
+            pool[i], hash_const = _hashmix(run_words[i], hash_const, _MULT_A)
         for src in range(_POOL_SIZE):
             for dst in range(_POOL_SIZE):
                 if src != dst:
-                    hashed, hash_const = _hashmix(pool[src], hash_const)
+                    hashed, hash_const = _hashmix(pool[src], hash_const, _MULT_A)
                     pool[dst] = _mix(pool[dst], hashed)
         for src in range(_POOL_SIZE, n_words):
             word = run_words[src] if src < run_words.shape[0] else child
             for dst in range(_POOL_SIZE):
-                hashed, hash_const = _hashmix(word, hash_const)
+                hashed, hash_const = _hashmix(word, hash_const, _MULT_A)
                 pool[dst] = _mix(pool[dst], hashed)
         hash_const = np.uint64(_INIT_B)  # generate_state: 8 words, little-endian pairs
         for i in range(4):
             halves = np.uint64(0)
             for half in range(2):
-                value = pool[(2 * i + half) % _POOL_SIZE] ^ hash_const
-                hash_const = (hash_const * np.uint64(_MULT_B)) & np.uint64(_MASK32)
-                value = (value * hash_const) & np.uint64(_MASK32)
-                halves |= (value ^ (value >> np.uint64(_XSHIFT))) << np.uint64(32 * half)
+                value, hash_const = _hashmix(pool[(2 * i + half) % _POOL_SIZE], hash_const, _MULT_B)
+                halves |= value << np.uint64(32 * half)
             out[r, i] = halves
 
 
