@@ -3,6 +3,16 @@
 Run ``r`` draws all its randomness from its own stream (``amrls.utils.rng``),
 so the records of a run do not depend on which thread ran it or on how many
 runs were batched together: ``jobs`` only changes the wall-clock time.
+
+The kernels take the number of actions as the length of a tuple, ``actions``
+(:data:`ACTIONS`), not as a number: a tuple's length is part of its compiled
+type, so the per-step loops over the four actions (Q(s, ·), the tie-breaking
+argmax) are compiled for exactly four and unroll. Measured with
+``benchmarks/spread.py`` (fresh processes, env-steps/s on one core), line (a)
+of ``amrls bench`` went from a median of 10.02–10.05 M (13 of 20 processes at
+10 M or more) to 10.10–10.16 M (31 of 32), line (b) from 3.89–3.90 M to
+3.67–3.68 M. ``numba.literally`` would specialise the same way, but its
+dispatcher retries a failing compilation on every call (4.9 M).
 """
 
 from __future__ import annotations
@@ -22,6 +32,7 @@ from amrls.ensemble import (
     ensemble_select,
 )
 from amrls.envs.maze import (
+    ACTION_NAMES,
     GOAL_REWARD,
     STEP_REWARD,
     MazeLayout,
@@ -35,6 +46,8 @@ from amrls.utils.clock import thread_cpu_time
 from amrls.utils.jit import kernel
 from amrls.utils.rng import uniform
 from amrls.weights.online import end_episode_weights, update_weights
+
+ACTIONS = (0,) * len(ACTION_NAMES)  # the maze's action count as a compile-time length (module docstring)
 
 
 @kernel
@@ -54,8 +67,8 @@ def _greedy_path_length(next_state, blocked, start, goal, cap, int_params, float
 
 
 @kernel
-def _run_episode(next_state, blocked, s, goal, step_reward, goal_reward, max_steps, int_params, float_params, rule,
-                 weighted, explore_kind, epsilon, weight_method, weight_params, W, rho, trace_slot, trace_value,
+def _run_episode(actions, next_state, blocked, s, goal, step_reward, goal_reward, max_steps, int_params, float_params,
+                 rule, weighted, explore_kind, epsilon, weight_method, weight_params, W, rho, trace_slot, trace_value,
                  trace_count, pos, weights, weight_memory, rng, values, probs, votes, scores, ones, work, features,
                  counts):
     """One episode of §3.2.2's learning procedure from state ``s``; returns ``(steps, return, reached the goal)``.
@@ -64,7 +77,7 @@ def _run_episode(next_state, blocked, s, goal, step_reward, goal_reward, max_ste
     itself: measured 5–15% faster than the same loop inside :func:`_run_one`.
     """
     m = int_params.shape[0]
-    n_actions = next_state.shape[1]
+    n_actions = len(actions)
     now = 0
     for i in range(m):
         features[now, i, 0] = s
@@ -93,9 +106,9 @@ def _run_episode(next_state, blocked, s, goal, step_reward, goal_reward, max_ste
 
 
 @kernel
-def _run_one(next_state, blocked0, blocked, start, goal, step_reward, goal_reward, random_start, noise_start,
-             noise_length, max_steps, int_params, float_params, rule, weighted, explore, weight_method, weight_params,
-             stage_starts, stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights,
+def _run_one(actions, next_state, blocked0, blocked, start, goal, step_reward, goal_reward, random_start,
+             noise_start, noise_length, max_steps, int_params, float_params, rule, weighted, explore, weight_method,
+             weight_params, stage_starts, stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights,
              weight_memory, rng, values, probs, votes, scores, ones, work, features, counts, out_steps, out_return,
              out_success):
     """One run: every episode of §3.2.2's learning procedure on the maze; returns the final greedy path length.
@@ -104,7 +117,7 @@ def _run_one(next_state, blocked0, blocked, start, goal, step_reward, goal_rewar
     each step; all buffers belong to this run alone.
     """
     m = int_params.shape[0]
-    n_actions = next_state.shape[1]
+    n_actions = len(actions)
     explore_kind = int(explore[0])
     obstacle = -1
     for episode in range(out_steps.shape[0]):
@@ -120,8 +133,8 @@ def _run_one(next_state, blocked0, blocked, start, goal, step_reward, goal_rewar
         epsilon = exploration_parameter(explore, episode)
         s = random_free_state(blocked, goal, uniform(rng)) if random_start else start
         steps, total, terminated = _run_episode(
-            next_state, blocked, s, goal, step_reward, goal_reward, max_steps, int_params, float_params, rule,
-            weighted, explore_kind, epsilon, weight_method, weight_params, W, rho, trace_slot, trace_value,
+            actions, next_state, blocked, s, goal, step_reward, goal_reward, max_steps, int_params, float_params,
+            rule, weighted, explore_kind, epsilon, weight_method, weight_params, W, rho, trace_slot, trace_value,
             trace_count, pos, weights, weight_memory, rng, values, probs, votes, scores, ones, work, features, counts)
         end_episode_weights(weight_method, weight_params, weights, weight_memory, total, m)
         out_steps[episode] = steps
@@ -135,18 +148,17 @@ def _run_one(next_state, blocked0, blocked, start, goal, step_reward, goal_rewar
 
 
 @njit(cache=True, parallel=True)
-def _run_batch(next_state, blocked0, start, goal, step_reward, goal_reward, random_start, noise_start, noise_length,
-               max_steps,
-               int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
-               stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights, weight_memory, rng,
-               out_steps, out_return, out_success, out_greedy, out_cpu):
+def _run_batch(actions, next_state, blocked0, start, goal, step_reward, goal_reward, random_start, noise_start,
+               noise_length, max_steps, int_params, float_params, rule, weighted, explore, weight_method,
+               weight_params, stage_starts, stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights,
+               weight_memory, rng, out_steps, out_return, out_success, out_greedy, out_cpu):
     m = int_params.shape[0]
-    n_actions = next_state.shape[1]
+    n_actions = len(actions)
     for r in prange(W.shape[0]):
         t0 = thread_cpu_time()
         out_greedy[r] = _run_one(
-            next_state, blocked0, blocked0.copy(), start, goal, step_reward, goal_reward, random_start, noise_start,
-            noise_length, max_steps,
+            actions, next_state, blocked0, blocked0.copy(), start, goal, step_reward, goal_reward, random_start,
+            noise_start, noise_length, max_steps,
             int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
             stage_weights, W[r], rho[r], trace_slot[r], trace_value[r], trace_count[r], pos[r],
             weights[r], weight_memory[r], rng[r], np.zeros((2, m, n_actions + 1)), np.zeros((m, n_actions)),
@@ -218,9 +230,10 @@ def run_maze(spec: EnsembleSpec, maze: MazeLayout, *, runs: int, episodes: int, 
     out_greedy = np.zeros(runs, dtype=np.int64)
     out_cpu = np.zeros(runs)
     with numba_threads(jobs):
-        _run_batch(maze.next_state, maze.blocked, maze.start, maze.goal, float(rewards[0]), float(rewards[1]),
-                   random_start, noise_start, noise_length, max_steps, compiled.int_params, compiled.float_params,
-                   compiled.rule, compiled.weighted, compiled.explore, compiled.weight_method, compiled.weight_params, compiled.stage_starts,
-                   compiled.stage_weights, *state, out_steps, out_return, out_success, out_greedy, out_cpu)
+        _run_batch(ACTIONS, maze.next_state, maze.blocked, maze.start, maze.goal, float(rewards[0]),
+                   float(rewards[1]), random_start, noise_start, noise_length, max_steps, compiled.int_params,
+                   compiled.float_params, compiled.rule, compiled.weighted, compiled.explore, compiled.weight_method,
+                   compiled.weight_params, compiled.stage_starts, compiled.stage_weights, *state, out_steps,
+                   out_return, out_success, out_greedy, out_cpu)
     return MazeRecords(out_steps, out_return, out_success, out_greedy, out_cpu,
                        np.arange(first_run, first_run + runs), state if keep_state else None)
