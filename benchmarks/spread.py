@@ -36,7 +36,7 @@ if __name__ == "__main__":
         processes.append({name: Rates(*rates) for name, rates in json.loads(child.stdout).items()})
         print(f"process {i + 1}/{args.processes}: " + "; ".join(f"{name} {rates.best:,.0f}"
                                                                   for name, rates in processes[-1].items()))
-    print(f"\n{'line':<34} {'lowest':>12} {'median':>12} {'highest':>12}  at target")
+    print(f"\n{'line':<36} {'lowest':>12} {'median':>12} {'highest':>12}  at target")
     for name, low, median, high, at_target in spread(processes):
-        print(f"{name:<34} {low:12,.0f} {median:12,.0f} {high:12,.0f}  {at_target}/{len(processes)} "
-              f"(≥ {PER_CORE_TARGETS[name] / 1e6:g} M)")
+        target = "—" if at_target < 0 else f"{at_target}/{len(processes)} (≥ {PER_CORE_TARGETS[name] / 1e6:g} M)"
+        print(f"{name:<36} {low:12,.0f} {median:12,.0f} {high:12,.0f}  {target}")
