@@ -6,8 +6,8 @@ core and for R runs on all cores. Issue #3 adds cart-pole AMRLS (three
 learners on the 162 boxes) and mountain-car SARSA(λ) on 10 tilings. The reference is the same single SARSA(λ)
 learner written as an ordinary NumPy program (a Python loop over steps, dense
 trace matrix updated with array operations), which is how it is usually written.
-Beside line (a) runs its ceiling: the same learner as one compiled loop written
-for this case alone (:func:`specialised_sarsa_lambda`).
+Beside line (a) runs a specialised reference loop: the same learner as one
+compiled loop written for this case alone (:func:`specialised_sarsa_lambda`).
 Compilation is done before timing (a warm-up call), as the on-disk cache
 makes it for every later process. Each line gives the fastest of several
 repeats (as ``timeit`` reports), the repeat least disturbed by the rest of the
@@ -44,7 +44,7 @@ SINGLE = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=0.
 AMRLS_WBC = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=lam) for lam in (0.01, 0.5, 0.8)),
                          rule="wbc", weights=WeightSpec("accumulative"), exploration=EXPLORATION)
 SINGLE_LINE, AMRLS_LINE = "(a) SARSA(λ), 1 core", "(b) AMRLS 3×SARSA(λ) WBC, 1 core"
-CEILING_LINE = "(a) as one specialised loop, 1 core"  # what line (a) costs without the ensemble's generality
+SPECIALISED_LINE = "(a) as one specialised loop, 1 core"  # line (a) without the ensemble's generality
 PER_CORE_TARGETS = {SINGLE_LINE: 10e6, AMRLS_LINE: 3e6}
 SINGLE_CORE_RUNS = 20  # one run is ~1 ms: time several one-core runs back to back
 
@@ -111,10 +111,11 @@ def _specialised_episode(actions, next_state, blocked, start, goal, epsilon, alp
         steps += 1
         a_next = 0
         bootstrap = 0.0
-        if not terminated:
+        if not terminated:  # values: Q(s_t+1, ·) from before this step's update, td_update's values_t1
             a_next = _specialised_action(w, s_next, actions, epsilon, rng, values)
             bootstrap = values[a_next]
         delta = reward + gamma * bootstrap - w[a, s]  # Eq. (3.3)
+        # The library's own trace kernels (private to amrls.learners): the loop exists to run exactly them.
         lk._add_trace(slots, traces, count, flat_pos, 0, a * w.shape[1] + s, 1.0, replacing)
         decay = 0.0 if terminated else gamma * lam
         n = count[0]
@@ -141,25 +142,32 @@ def _specialised_runs(actions, next_state, blocked, start, goal, explore, alpha,
 
 def specialised_sarsa_lambda(spec: EnsembleSpec, maze, runs: int, episodes: int, seed: int = 0,
                              max_steps: int = 10_000) -> np.ndarray:
-    """Steps per episode, ``(runs, episodes)``, of ``spec`` (one SARSA(λ) learner, ε-greedy, voting) on
-    ``maze``, from a loop written for exactly this case.
+    """Steps per episode, ``(runs, episodes)``, of ``spec`` (one SARSA or SARSA(λ) learner, ε-greedy, a
+    voting rule) on ``maze``, from a loop written for exactly this case.
 
-    It is the ceiling line of the benchmark: the same learner, the same random
-    streams and the library's own small kernels (trace list, tie-breaking,
-    maze step), but none of the ensemble's generality (m learners, rules,
-    weights, algorithms, feature maps). Its records equal ``run_maze``'s
-    (``tests/test_bench.py``), so the gap between the two lines is what the
-    generality costs.
+    It is the benchmark's specialised reference for line (a): the same learner,
+    the same random streams and the library's own small kernels (trace list,
+    tie-breaking, maze step), but none of the ensemble's generality (m learners,
+    rules, weights, algorithms, feature maps). Its records equal those of
+    ``run_maze(spec, maze, runs=runs, episodes=episodes, seed=seed,
+    max_steps=max_steps)`` with the other options at their defaults (fixed
+    start, default rewards, no noise; ``tests/test_bench.py``), so the gap
+    between the two lines is what the generality costs.
     """
+    if runs < 1 or episodes < 1 or max_steps < 1:
+        raise ValueError(f"runs, episodes and max_steps must be ≥ 1, got {runs}, {episodes}, {max_steps}")
     learner = spec.learners[0]
-    # A lone voter's vote decides while its weight stays positive, which these two methods keep.
-    positive = spec.weights.method in ("fixed", "accumulative") and (
-        spec.weights.initial is None or spec.weights.initial[0] > 0)
-    if (spec.m != 1 or learner.algorithm != "sarsa_lambda" or spec.exploration.kind != "epsilon_greedy"
-            or spec.rule not in ("mv", "pv", "wmv", "wpv") or not positive):
-        raise ValueError("the specialised loop covers one sarsa_lambda learner with ε-greedy exploration, "
-                         f"a voting rule and fixed or accumulative positive weights; got {spec.label}, "
-                         f"rule {spec.rule!r}, weights {spec.weights.method!r}")
+    weights = spec.weights
+    # The ensemble takes a lone voter's vote as its decision (ensemble_select) unless a weighted rule
+    # sees its weight at 0; fixed, accumulative and hill-climber weights of one learner never fall.
+    vote_decides = spec.rule in ("mv", "pv") or (
+        spec.rule in ("wmv", "wpv") and weights.method in ("fixed", "accumulative", "hill_climber")
+        and (weights.initial is None or weights.initial[0] > 0))
+    if (spec.m != 1 or learner.algorithm not in ("sarsa", "sarsa_lambda")
+            or spec.exploration.kind != "epsilon_greedy" or not vote_decides):
+        raise ValueError("the specialised loop covers one sarsa or sarsa_lambda learner with ε-greedy exploration "
+                         "and a voting rule in which its vote decides; got "
+                         f"{spec.label}, rule {spec.rule!r}, weights {weights.method!r}")
     compiled = spec.compile()
     state = allocate_state(compiled, runs, maze.n_states, maze.n_actions, seed)
     out_steps = np.zeros((runs, episodes), dtype=np.int64)
@@ -172,12 +180,12 @@ def specialised_sarsa_lambda(spec: EnsembleSpec, maze, runs: int, episodes: int,
 
 
 def per_core_rates(episodes: int = 100) -> dict[str, Rates]:
-    """Lines (a) and (b) on one core, timed as :func:`main` times them (``benchmarks/spread.py`` runs this in
-    fresh processes)."""
+    """The one-core maze lines ((a), its specialised reference, (b)), timed as :func:`main` times them
+    (``benchmarks/spread.py`` runs this in fresh processes)."""
     maze = load_maze("amrls10x10")
     rates = {name: _compiled_line(spec, maze, SINGLE_CORE_RUNS, episodes, 1)
              for name, spec in ((SINGLE_LINE, SINGLE), (AMRLS_LINE, AMRLS_WBC))}
-    rates[CEILING_LINE] = _specialised_line(maze, SINGLE_CORE_RUNS, episodes)
+    rates[SPECIALISED_LINE] = _specialised_line(maze, SINGLE_CORE_RUNS, episodes)
     return rates
 
 
@@ -214,7 +222,7 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
     lines = [("reference: plain NumPy SARSA(λ), 1 run, 1 core", reference)]
     single_runs = 4 if quick else SINGLE_CORE_RUNS
     lines.append((SINGLE_LINE, _compiled_line(SINGLE, maze, single_runs, episodes, 1)))
-    lines.append((CEILING_LINE, _specialised_line(maze, single_runs, episodes)))
+    lines.append((SPECIALISED_LINE, _specialised_line(maze, single_runs, episodes)))
     lines.append((f"(a) SARSA(λ), {runs} runs, {cores} cores", _compiled_line(SINGLE, maze, runs, episodes, cores)))
     lines.append((AMRLS_LINE, _compiled_line(AMRLS_WBC, maze, single_runs, episodes, 1)))
     lines.append((f"(b) AMRLS 3×SARSA(λ) WBC, {runs} runs, {cores} cores",

@@ -7,12 +7,9 @@ runs were batched together: ``jobs`` only changes the wall-clock time.
 The kernels take the number of actions as the length of a tuple, ``actions``
 (:data:`ACTIONS`), not as a number: a tuple's length is part of its compiled
 type, so the per-step loops over the four actions (Q(s, ·), the tie-breaking
-argmax) are compiled for exactly four and unroll. Measured with
-``benchmarks/spread.py`` (fresh processes, env-steps/s on one core), line (a)
-of ``amrls bench`` went from a median of 10.02–10.05 M (13 of 20 processes at
-10 M or more) to 10.10–10.16 M (43 of 46), line (b) from 3.89–3.90 M to
-3.67–3.68 M. ``numba.literally`` would specialise the same way, but its
-dispatcher retries a failing compilation on every call (4.9 M).
+argmax) are compiled for exactly four and unroll (README, Benchmarks, has the
+measurements). ``numba.literally`` would specialise the same way, but its
+dispatcher retries a failing compilation on every call.
 """
 
 from __future__ import annotations
