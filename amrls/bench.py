@@ -23,6 +23,8 @@ import time
 import numba
 import numpy as np
 
+from amrls.aggregation.registry import RULES
+from amrls.aggregation.rules import MAJORITY, PLURALITY
 from amrls.ensemble import EnsembleSpec, allocate_state
 from amrls.envs.maze import GOAL_REWARD, STEP_REWARD, load_maze, maze_step
 from amrls.learners import LearnerSpec
@@ -158,11 +160,12 @@ def specialised_sarsa_lambda(spec: EnsembleSpec, maze, runs: int, episodes: int,
         raise ValueError(f"runs, episodes and max_steps must be ≥ 1, got {runs}, {episodes}, {max_steps}")
     learner = spec.learners[0]
     weights = spec.weights
+    rule = RULES[spec.rule]
     # The ensemble takes a lone voter's vote as its decision (ensemble_select) unless a weighted rule
     # sees its weight at 0; fixed, accumulative and hill-climber weights of one learner never fall.
-    vote_decides = spec.rule in ("mv", "pv") or (
-        spec.rule in ("wmv", "wpv") and weights.method in ("fixed", "accumulative", "hill_climber")
-        and (weights.initial is None or weights.initial[0] > 0))
+    vote_decides = rule.code in (MAJORITY, PLURALITY) and (not rule.weighted or (
+        weights.method in ("fixed", "accumulative", "hill_climber")
+        and (weights.initial is None or weights.initial[0] > 0)))
     if (spec.m != 1 or learner.algorithm not in ("sarsa", "sarsa_lambda")
             or spec.exploration.kind != "epsilon_greedy" or not vote_decides):
         raise ValueError("the specialised loop covers one sarsa or sarsa_lambda learner with ε-greedy exploration "

@@ -1,4 +1,4 @@
-"""How much lines (a) and (b) move between processes: ``python benchmarks/spread.py [--processes N]``.
+"""How much the one-core maze lines move between processes: ``python benchmarks/spread.py [--processes N]``.
 
 ``amrls bench`` times each line in one process, as the fastest of five
 repeats. Between processes the same build, loaded from the same numba cache,
