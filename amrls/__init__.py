@@ -7,7 +7,7 @@ their opinions into one action, and every learner learns from that action.
 import amrls.envs  # noqa: F401  (registers amrls/Maze-v0 with Gymnasium)
 from amrls.ensemble import AMRLSAgent, EnsembleSpec
 from amrls.learners import LearnerSpec
-from amrls.policy import ExplorationSpec
+from amrls.exploration import ExplorationSpec
 from amrls.weights import WeightSpec
 
 __version__ = "0.1.0"

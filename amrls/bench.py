@@ -29,8 +29,8 @@ from amrls.ensemble import EnsembleSpec, allocate_state
 from amrls.envs.maze import GOAL_REWARD, STEP_REWARD, load_maze, maze_step
 from amrls.learners import LearnerSpec
 from amrls.learners import kernels as lk
-from amrls.policy import ExplorationSpec
-from amrls.policy.exploration import argmax_random, exploration_parameter
+from amrls.exploration import ExplorationSpec
+from amrls.exploration.rules import argmax_random, exploration_parameter
 from amrls.features.maps import FeatureMap
 from amrls.runner.control import run_control
 from amrls.runner.maze import ACTIONS, run_maze

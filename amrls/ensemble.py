@@ -31,7 +31,7 @@ from amrls.aggregation.registry import RULES, resolve_rule
 from amrls.aggregation.rules import AVERAGE_PROBABILITY, MAJORITY, MAXIMAL_PROBABILITY, PLURALITY, aggregate
 from amrls.learners import kernels as lk
 from amrls.learners.spec import LearnerSpec
-from amrls.policy.exploration import (
+from amrls.exploration.rules import (
     EPSILON_GREEDY,
     TIE_TOLERANCE,
     ExplorationSpec,

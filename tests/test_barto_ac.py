@@ -24,7 +24,7 @@ from amrls.ensemble import AMRLSAgent, EnsembleSpec
 from amrls.features.maps import FeatureMap
 from amrls.learners import kernels as k
 from amrls.learners.spec import LearnerSpec
-from amrls.policy.exploration import (
+from amrls.exploration.rules import (
     EXPLORATION_KINDS,
     PROPORTIONAL,
     ExplorationSpec,

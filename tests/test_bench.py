@@ -24,7 +24,7 @@ def test_specialised_loop_makes_the_ensembles_records():
     from amrls.bench import SINGLE, specialised_sarsa_lambda
     from amrls.envs.maze import load_maze
     from amrls.learners import LearnerSpec
-    from amrls.policy import ExplorationSpec
+    from amrls.exploration import ExplorationSpec
     from amrls.runner.maze import run_maze
     from amrls.weights import WeightSpec
 

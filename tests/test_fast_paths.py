@@ -15,8 +15,8 @@ from numba import njit
 from amrls.aggregation.rules import aggregate
 from amrls.ensemble import EnsembleSpec, ensemble_select
 from amrls.learners import LearnerSpec
-from amrls.policy import ExplorationSpec
-from amrls.policy.exploration import EPSILON_GREEDY, argmax_random, sample_action
+from amrls.exploration import ExplorationSpec
+from amrls.exploration.rules import EPSILON_GREEDY, argmax_random, sample_action
 from amrls.utils.jit import flat_view
 from amrls.utils.rng import make_states
 from amrls.weights import WeightSpec

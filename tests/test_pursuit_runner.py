@@ -27,7 +27,7 @@ from amrls.envs.pursuit import (
 )
 from amrls.experiments.pursuit import EXPLORATION, ensemble, q_lambda
 from amrls.learners import LearnerSpec
-from amrls.policy.exploration import exploration_parameter
+from amrls.exploration.rules import exploration_parameter
 from amrls.runner.pursuit import (
     PursuitRecords,
     allocate_pursuit_state,

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from amrls.aggregation import rules as _r
-from amrls.policy.exploration import argmax_random
+from amrls.exploration.rules import argmax_random
 from amrls.utils.rng import make_states
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from amrls.utils.jit import kernel
 
-from amrls.policy.exploration import TIE_TOLERANCE
+from amrls.exploration.rules import TIE_TOLERANCE
 from amrls.utils.rng import randint
 
 AVERAGE_PROBABILITY = 0

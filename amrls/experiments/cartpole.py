@@ -78,7 +78,7 @@ from amrls.experiments import plotting as _plotting  # noqa: F401  (selects the 
 from amrls.experiments.base import Experiment, Record, Study, mean_std
 from amrls.features.maps import FeatureMap
 from amrls.learners import LearnerSpec
-from amrls.policy import ExplorationSpec
+from amrls.exploration import ExplorationSpec
 from amrls.runner.control import ControlRecords, run_control
 from amrls.weights import WeightSpec
 

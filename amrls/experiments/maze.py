@@ -42,7 +42,7 @@ from amrls.envs.maze import load_maze
 from amrls.experiments.base import Experiment, Record, Study, mean_std
 from amrls.experiments.plotting import learning_curves
 from amrls.learners import LearnerSpec
-from amrls.policy import ExplorationSpec
+from amrls.exploration import ExplorationSpec
 from amrls.runner.maze import MazeRecords, run_maze
 from amrls.weights import WeightSpec
 

@@ -96,7 +96,7 @@ from amrls.experiments.base import Experiment, Record, Study, mean_std
 from amrls.experiments.plotting import learning_curves
 from amrls.features.maps import FeatureMap
 from amrls.learners import LearnerSpec
-from amrls.policy import ExplorationSpec
+from amrls.exploration import ExplorationSpec
 from amrls.runner.control import ControlRecords, run_control
 from amrls.weights import WeightSpec
 

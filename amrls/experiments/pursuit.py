@@ -67,7 +67,7 @@ from amrls.ensemble import EnsembleSpec
 from amrls.experiments.plotting import learning_curves
 from amrls.experiments.base import Experiment, Record, Study, mean_std
 from amrls.learners import LearnerSpec
-from amrls.policy import ExplorationSpec
+from amrls.exploration import ExplorationSpec
 from amrls.runner.pursuit import PursuitRecords, run_pursuit, run_random_pursuit
 from amrls.weights import WeightSpec
 

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from amrls.learners import kernels as k
-from amrls.policy.exploration import EXPLORATION_KINDS
+from amrls.exploration.rules import EXPLORATION_KINDS
 
 # name -> (kernel, whether λ may be > 0, description)
 ALGORITHMS: dict[str, tuple[int, bool, str]] = {

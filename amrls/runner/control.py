@@ -38,7 +38,7 @@ from amrls.envs.mountain_car import (
 )
 from amrls.features.encoders import encode
 from amrls.features.maps import FeatureMap, compile_feature_maps
-from amrls.policy.exploration import exploration_parameter
+from amrls.exploration.rules import exploration_parameter
 from amrls.runner.threads import numba_threads
 from amrls.utils.clock import thread_cpu_time
 from amrls.utils.jit import kernel

@@ -37,7 +37,7 @@ from amrls.envs.maze import (
     random_free_state,
     random_obstacle_state,
 )
-from amrls.policy.exploration import EPSILON_GREEDY, exploration_parameter
+from amrls.exploration.rules import EPSILON_GREEDY, exploration_parameter
 from amrls.runner.threads import numba_threads
 from amrls.utils.clock import thread_cpu_time
 from amrls.utils.jit import kernel

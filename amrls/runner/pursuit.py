@@ -102,7 +102,7 @@ from amrls.envs.pursuit import (
     sensation_depth,
 )
 from amrls.learners import LearnerSpec
-from amrls.policy.exploration import exploration_parameter
+from amrls.exploration.rules import exploration_parameter
 from amrls.runner.threads import numba_threads
 from amrls.utils.clock import Rates, measure_rates, thread_cpu_time
 from amrls.utils.jit import kernel

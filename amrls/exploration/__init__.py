@@ -1,6 +1,6 @@
 """Action selection (§2.1.6): value vector -> probability vector -> action."""
 
-from amrls.policy.exploration import (
+from amrls.exploration.rules import (
     BOLTZMANN,
     EPSILON_GREEDY,
     EXPLORATION_KINDS,

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from amrls.policy import (
+from amrls.exploration import (
     BOLTZMANN,
     EPSILON_GREEDY,
     SCHEDULE_KINDS,
