@@ -1,13 +1,12 @@
 """Env-steps per second of the compiled loops, beside a plain-NumPy loop measured in the same run.
 
-Lines (issue #2): (a) one SARSA(λ) learner on the maze; (b) AMRLS of three
-SARSA(λ) learners with WBC and accumulative weights; each for one run on one
-core and for R runs on all cores. Issue #3 adds cart-pole AMRLS (three
-learners on the 162 boxes) and mountain-car SARSA(λ) on 10 tilings. The reference is the same single SARSA(λ)
-learner written as an ordinary NumPy program (a Python loop over steps, dense
-trace matrix updated with array operations), which is how it is usually written.
-Beside line (a) runs a specialised reference loop: the same learner as one
-compiled loop written for this case alone (:func:`specialised_sarsa_lambda`).
+Lines: (a) one SARSA(λ) learner on the maze; (b) AMRLS of three SARSA(λ)
+learners with WBC and accumulative weights; each for one run on one core and
+for R runs on all cores; cart-pole AMRLS (three learners on the 162 boxes),
+mountain-car SARSA(λ) on 10 tilings and the pursuit domain. The reference is
+the same single SARSA(λ) learner written as an ordinary NumPy program (a
+Python loop over steps, dense trace matrix updated with array operations),
+which is how it is usually written.
 Compilation is done before timing (a warm-up call), as the on-disk cache
 makes it for every later process. Each line gives the fastest of several
 repeats (as ``timeit`` reports), the repeat least disturbed by the rest of the
@@ -18,35 +17,27 @@ moved the others.
 from __future__ import annotations
 
 import statistics
-import time
 
 import numba
 import numpy as np
 
-from amrls.aggregation.registry import RULES
-from amrls.aggregation.rules import MAJORITY, PLURALITY
-from amrls.ensemble import EnsembleSpec, allocate_state
-from amrls.envs.maze import GOAL_REWARD, STEP_REWARD, load_maze, maze_step
+from amrls.ensemble import EnsembleSpec
+from amrls.envs.maze import load_maze
 from amrls.learners import LearnerSpec
-from amrls.learners import kernels as lk
 from amrls.exploration import ExplorationSpec
-from amrls.exploration.rules import argmax_random, exploration_parameter
 from amrls.features.maps import FeatureMap
 from amrls.runner.control import run_control
-from amrls.runner.maze import ACTIONS, run_maze
+from amrls.runner.maze import run_maze
 from amrls.utils.clock import Rates, measure_rates
-from amrls.utils.jit import flat_view, kernel
-from amrls.utils.rng import randint, uniform
 from amrls.weights import WeightSpec
 
 EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.1, end=0.0, rate=0.95, schedule="exponential")
-# The two per-core lines of issue #2 and their targets on the project's machine (env-steps/s, one core).
+# The two per-core maze lines and their targets on the project's machine (env-steps/s, one core).
 SINGLE = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=0.8),), rule="wmv",
                       exploration=EXPLORATION)
 AMRLS_WBC = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=lam) for lam in (0.01, 0.5, 0.8)),
                          rule="wbc", weights=WeightSpec("accumulative"), exploration=EXPLORATION)
 SINGLE_LINE, AMRLS_LINE = "(a) SARSA(λ), 1 core", "(b) AMRLS 3×SARSA(λ) WBC, 1 core"
-SPECIALISED_LINE = "(a) as one specialised loop, 1 core"  # line (a) without the ensemble's generality
 PER_CORE_TARGETS = {SINGLE_LINE: 10e6, AMRLS_LINE: 3e6}
 SINGLE_CORE_RUNS = 20  # one run is ~1 ms: time several one-core runs back to back
 
@@ -88,107 +79,12 @@ def numpy_sarsa_lambda(maze, episodes: int, alpha=0.1, gamma=0.95, lam=0.8, seed
     return total
 
 
-@kernel
-def _specialised_action(W, s, actions, epsilon, rng, values):
-    """ε-greedy on Q(s, ·), making the random draws the ensemble makes for a lone voter."""
-    n_actions = len(actions)  # a compile-time constant, as in amrls.runner.maze
-    for row in range(n_actions + 1):
-        values[row] = W[row, s]
-    greedy = argmax_random(values, n_actions, rng)
-    if epsilon > 0.0 and uniform(rng) < epsilon:
-        return randint(rng, n_actions)
-    return greedy
-
-
-@kernel
-def _specialised_episode(actions, next_state, blocked, start, goal, epsilon, alpha, gamma, lam, cutoff, replacing,
-                         max_steps, w, slots, traces, count, pos, rng, values):
-    """One episode of one tabular SARSA(λ) learner on the maze (its own function, as ``_run_episode`` is)."""
-    flat_w, flat_pos = flat_view(w), flat_view(pos)
-    s = start
-    a = _specialised_action(w, s, actions, epsilon, rng, values)
-    steps = 0
-    while True:
-        s_next, reward, terminated = maze_step(next_state, blocked, goal, s, a, STEP_REWARD, GOAL_REWARD)
-        steps += 1
-        a_next = 0
-        bootstrap = 0.0
-        if not terminated:  # values: Q(s_t+1, ·) from before this step's update, td_update's values_t1
-            a_next = _specialised_action(w, s_next, actions, epsilon, rng, values)
-            bootstrap = values[a_next]
-        delta = reward + gamma * bootstrap - w[a, s]  # Eq. (3.3)
-        # The library's own trace kernels (private to amrls.learners): the loop exists to run exactly them.
-        lk._add_trace(slots, traces, count, flat_pos, 0, a * w.shape[1] + s, 1.0, replacing)
-        decay = 0.0 if terminated else gamma * lam
-        n = count[0]
-        for j in range(n - 1, -1, -1):
-            n = lk._apply_trace(flat_w, slots, traces, flat_pos, j, n, alpha * delta, decay, cutoff)
-        count[0] = n
-        if terminated or steps >= max_steps:
-            return steps
-        s, a = s_next, a_next
-
-
-@kernel
-def _specialised_runs(actions, next_state, blocked, start, goal, explore, alpha, gamma, lam, cutoff, replacing,
-                      max_steps, W, trace_slot, trace_value, trace_count, pos, rng, values, out_steps):
-    """Every run and episode of one tabular SARSA(λ) learner on the maze, written as a loop for this case."""
-    for run in range(W.shape[0]):
-        for episode in range(out_steps.shape[1]):
-            lk.clear_traces(trace_slot[run, 0], trace_count[run], pos[run, 0], 0)
-            out_steps[run, episode] = _specialised_episode(
-                actions, next_state, blocked, start, goal, exploration_parameter(explore, episode), alpha, gamma, lam,
-                cutoff, replacing, max_steps, W[run, 0], trace_slot[run, 0], trace_value[run, 0], trace_count[run],
-                pos[run, 0], rng[run], values)
-
-
-def specialised_sarsa_lambda(spec: EnsembleSpec, maze, runs: int, episodes: int, seed: int = 0,
-                             max_steps: int = 10_000) -> np.ndarray:
-    """Steps per episode, ``(runs, episodes)``, of ``spec`` (one SARSA or SARSA(λ) learner, ε-greedy, a
-    voting rule) on ``maze``, from a loop written for exactly this case.
-
-    It is the benchmark's specialised reference for line (a): the same learner,
-    the same random streams and the library's own small kernels (trace list,
-    tie-breaking, maze step), but none of the ensemble's generality (m learners,
-    rules, weights, algorithms, feature maps). Its records equal those of
-    ``run_maze(spec, maze, runs=runs, episodes=episodes, seed=seed,
-    max_steps=max_steps)`` with the other options at their defaults (fixed
-    start, default rewards, no noise; ``tests/test_bench.py``), so the gap
-    between the two lines is what the generality costs.
-    """
-    if runs < 1 or episodes < 1 or max_steps < 1:
-        raise ValueError(f"runs, episodes and max_steps must be ≥ 1, got {runs}, {episodes}, {max_steps}")
-    learner = spec.learners[0]
-    weights = spec.weights
-    rule = RULES[spec.rule]
-    # The ensemble takes a lone voter's vote as its decision (ensemble_select) unless a weighted rule
-    # sees its weight at 0; fixed, accumulative and hill-climber weights of one learner never fall.
-    vote_decides = rule.code in (MAJORITY, PLURALITY) and (not rule.weighted or (
-        weights.method in ("fixed", "accumulative", "hill_climber")
-        and (weights.initial is None or weights.initial[0] > 0)))
-    if (spec.m != 1 or learner.algorithm not in ("sarsa", "sarsa_lambda")
-            or spec.exploration.kind != "epsilon_greedy" or not vote_decides):
-        raise ValueError("the specialised loop covers one sarsa or sarsa_lambda learner with ε-greedy exploration "
-                         "and a voting rule in which its vote decides; got "
-                         f"{spec.label}, rule {spec.rule!r}, weights {weights.method!r}")
-    compiled = spec.compile()
-    state = allocate_state(compiled, runs, maze.n_states, maze.n_actions, seed)
-    out_steps = np.zeros((runs, episodes), dtype=np.int64)
-    params = compiled.float_params[0]
-    _specialised_runs(ACTIONS, maze.next_state, maze.blocked, maze.start, maze.goal, compiled.explore,
-                      params[lk.P_ALPHA], params[lk.P_GAMMA], params[lk.P_LAMBDA], params[lk.P_CUTOFF],
-                      learner.traces == "replacing", max_steps, state.W, state.trace_slot, state.trace_value,
-                      state.trace_count, state.pos, state.rng, np.zeros(maze.n_actions + 1), out_steps)
-    return out_steps
-
-
 def per_core_rates(episodes: int = 100) -> dict[str, Rates]:
-    """The one-core maze lines ((a), its specialised reference, (b)), timed as :func:`main` times them
+    """The one-core maze lines (a) and (b), timed as :func:`main` times them
     (``benchmarks/spread.py`` runs this in fresh processes)."""
     maze = load_maze("amrls10x10")
     rates = {name: _compiled_line(spec, maze, SINGLE_CORE_RUNS, episodes, 1)
              for name, spec in ((SINGLE_LINE, SINGLE), (AMRLS_LINE, AMRLS_WBC))}
-    rates[SPECIALISED_LINE] = _specialised_line(maze, SINGLE_CORE_RUNS, episodes)
     return rates
 
 
@@ -200,11 +96,6 @@ def _compiled_line(spec, maze, runs, episodes, jobs):
         return int(rec.steps.sum())
 
     return measure_rates(go)
-
-
-def _specialised_line(maze, runs, episodes):
-    specialised_sarsa_lambda(SINGLE, maze, runs=2, episodes=2)  # compile / load the cache
-    return measure_rates(lambda: int(specialised_sarsa_lambda(SINGLE, maze, runs, episodes, seed=1).sum()))
 
 
 def _control_line(spec, task, maps, runs, episodes, cap, jobs):
@@ -225,12 +116,11 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
     lines = [("reference: plain NumPy SARSA(λ), 1 run, 1 core", reference)]
     single_runs = 4 if quick else SINGLE_CORE_RUNS
     lines.append((SINGLE_LINE, _compiled_line(SINGLE, maze, single_runs, episodes, 1)))
-    lines.append((SPECIALISED_LINE, _specialised_line(maze, single_runs, episodes)))
     lines.append((f"(a) SARSA(λ), {runs} runs, {cores} cores", _compiled_line(SINGLE, maze, runs, episodes, cores)))
     lines.append((AMRLS_LINE, _compiled_line(AMRLS_WBC, maze, single_runs, episodes, 1)))
     lines.append((f"(b) AMRLS 3×SARSA(λ) WBC, {runs} runs, {cores} cores",
                   _compiled_line(AMRLS_WBC, maze, runs, episodes, cores)))
-    # Issue #3 lines: cart-pole AMRLS of three learners on Barto's boxes, mountain car SARSA(λ) on 10 tilings.
+    # Cart-pole AMRLS of three learners on Barto's boxes, mountain car SARSA(λ) on 10 tilings.
     cart = EnsembleSpec((LearnerSpec("ac_lambda", alpha=0.5, beta=0.5, lam=0.7), LearnerSpec("q_lambda", alpha=0.5, lam=0.7),
                          LearnerSpec("sarsa_lambda", alpha=0.5, lam=0.7)), rule="wmv", exploration=ExplorationSpec(start=0.01))
     car = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.01, gamma=1.0, lam=0.8, traces="replacing"),), rule="wmv",

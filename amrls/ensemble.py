@@ -25,10 +25,10 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from amrls.utils.jit import kernel
+from numba import njit
 
 from amrls.aggregation.registry import RULES, resolve_rule
-from amrls.aggregation.rules import AVERAGE_PROBABILITY, MAJORITY, MAXIMAL_PROBABILITY, PLURALITY, aggregate
+from amrls.aggregation.rules import MAJORITY, PLURALITY, aggregate
 from amrls.learners import kernels as lk
 from amrls.learners.spec import LearnerSpec
 from amrls.exploration.rules import (
@@ -40,6 +40,7 @@ from amrls.exploration.rules import (
     exploration_parameter,
     sample_action,
 )
+from amrls.utils.jit import kernel
 from amrls.utils.rng import make_states, randint, uniform
 from amrls.weights.online import (
     STAGED,
@@ -51,6 +52,20 @@ from amrls.weights.online import (
 )
 
 SAVE_FORMAT = "amrls-agent/1"
+
+
+def _per_rule_code(predicate) -> np.ndarray:
+    """A boolean per aggregation-rule code, for the kernels (a global array is a compile-time constant)."""
+    table = np.zeros(max(info.code for info in RULES.values()) + 1, dtype=np.bool_)
+    for info in RULES.values():
+        table[info.code] |= bool(predicate(info))
+    return table
+
+
+NEEDS_PROBABILITIES = _per_rule_code(lambda info: info.information == "probability")
+"""The rules that read every learner's probability vector (AP, MP and their weighted forms)."""
+LONE_VOTE_DECIDES = _per_rule_code(lambda info: info.code in (MAJORITY, PLURALITY))
+"""The rules under which a lone learner's decision is the ensemble's (majority and plurality voting)."""
 
 
 @dataclass(frozen=True)
@@ -160,7 +175,16 @@ def _from_fields(cls, data, what):
 
 
 class CompiledEnsemble(NamedTuple):
-    """An :class:`EnsembleSpec` as the arrays and codes the kernels read."""
+    """An :class:`EnsembleSpec` as the arrays and codes the kernels read (passed to them whole).
+
+    ``int_params (m, N_INT_PARAMS)`` and ``float_params (m, N_FLOAT_PARAMS)``: one
+    row per learner (:mod:`amrls.learners.kernels` names the columns); ``rule``:
+    the aggregation rule's code, ``weighted``: whether it reads the weights;
+    ``explore``: the exploration rule and its schedule
+    (:meth:`~amrls.exploration.ExplorationSpec.as_array`); ``weight_method``,
+    ``weight_params``, ``initial_weights``, ``stage_starts``, ``stage_weights``:
+    the on-line weights of §3.4.2 (:mod:`amrls.weights.online`).
+    """
 
     int_params: np.ndarray
     float_params: np.ndarray
@@ -177,9 +201,14 @@ class CompiledEnsemble(NamedTuple):
 class AgentState(NamedTuple):
     """Everything that learns, for ``R`` independent runs of an ensemble of ``m`` learners.
 
-    Shapes: ``W (R, m, n_actions + 1, n_features)``, traces ``(R, m, capacity)``,
-    ``pos (R, m, n_actions + 1, n_features)``, ``weights (R, m)``,
-    ``weight_memory (R, m + 3)`` (the performance method's episode statistics), ``rng (R, 4)``.
+    Shapes: ``W (R, m, n_actions + 1, n_columns)`` (each learner's weights, the
+    last row its critic), ``rho (R, m)`` (R-learning's average reward), traces
+    ``trace_slot``/``trace_value (R, m, capacity)`` with ``trace_count (R, m)``
+    live entries and the position map ``pos (R, m, n_actions + 1, n_columns)``
+    (:mod:`amrls.learners.kernels`), ``weights (R, m)``, ``weight_memory (R, m + 3)``
+    (the performance method's episode statistics) and ``rng (R, 4)`` (each
+    run's xoshiro256** stream). The kernels take one run's slice,
+    :func:`run_state` ``(state, r)``: the same fields without the run axis.
     """
 
     W: np.ndarray
@@ -193,14 +222,37 @@ class AgentState(NamedTuple):
     rng: np.ndarray
 
 
+class StepBuffers(NamedTuple):
+    """One agent's scratch for §3.2.2's step: two time slices (t and t+1) that swap roles every step.
+
+    ``values (2, m, n_actions + 1)``: each learner's Q(s, ·) and, last, V(s);
+    ``features (2, m, max_active)`` and ``counts (2, m)``: each learner's active
+    features of s (its own feature map); ``votes (m,)``: each learner's decision
+    at the state last selected in; ``probs (m, n_actions)``, ``scores
+    (n_actions,)``, ``ones (m,)`` (the weights of an unweighted rule) and
+    ``work (3, n_actions)``: the aggregation's scratch.
+    """
+
+    values: np.ndarray
+    features: np.ndarray
+    counts: np.ndarray
+    votes: np.ndarray
+    probs: np.ndarray
+    scores: np.ndarray
+    ones: np.ndarray
+    work: np.ndarray
+
+
 def allocate_state(
     compiled: CompiledEnsemble, n_runs: int, n_features: int, n_actions: int, seed: int, first_run: int = 0,
     trace_capacity: int | None = None, stream: int | None = None,
 ) -> AgentState:
     """Fresh learners (Q = 0, no traces, initial weights) for runs ``first_run .. first_run + n_runs - 1``.
 
-    Every runner and :class:`AMRLSAgent` allocate here, so this is where a
-    ``barto_ac`` learner (Barto et al.'s two-action ASE) meets ``n_actions``.
+    ``n_features`` is the number of columns of every learner's ``W`` (the
+    largest feature map's size). Every runner and :class:`AMRLSAgent`
+    allocate here, so this is where a ``barto_ac`` learner (Barto et al.'s
+    two-action ASE) meets ``n_actions``.
     """
     if n_actions != lk.BARTO_N_ACTIONS and (compiled.int_params[:, lk.I_ALGORITHM] == lk.BARTO_AC).any():
         raise ValueError(f"barto_ac (Barto et al.'s adaptive critic) needs exactly {lk.BARTO_N_ACTIONS} actions "
@@ -221,62 +273,137 @@ def allocate_state(
     )
 
 
-@kernel(inline='always')
-def ensemble_select(
-    int_params, float_params, rule, weighted, weights, explore_kind, explore_param,
-    W, features, n_features, n_actions, rng, values, probs, votes, scores, ones, work,
-):
-    """Step (1) of §3.2.2: every learner's outputs for one state, aggregated, explored; returns a_t.
+@njit(cache=True)
+def allocate_buffers(m, n_actions, max_active):
+    """Zeroed :class:`StepBuffers` for ``m`` learners, ``n_actions`` actions, up to ``max_active`` features."""
+    return StepBuffers(
+        np.zeros((2, m, n_actions + 1)), np.zeros((2, m, max_active), dtype=np.int64),
+        np.zeros((2, m), dtype=np.int64), np.zeros(m, dtype=np.int64), np.zeros((m, n_actions)),
+        np.zeros(n_actions), np.ones(m), np.zeros((3, n_actions)),
+    )
 
-    Leaves each learner's values (``values[i]``, with V last) and decision
-    (``votes[i]``) in the buffers: the weights and the TD updates read them.
-    ``work`` is a ``(3, n_actions)`` scratch array.
+
+@njit(cache=True, inline='always')
+def run_state(state, r):
+    """Run ``r``'s slice of an :class:`AgentState` of R runs.
+
+    Compiled with numba's reference counting on, unlike the kernels: it makes
+    views, which the calling loop must own and release like any array it makes.
     """
-    m = int_params.shape[0]
+    return AgentState(state.W[r], state.rho[r], state.trace_slot[r], state.trace_value[r], state.trace_count[r],
+                      state.pos[r], state.weights[r], state.weight_memory[r], state.rng[r])
+
+
+@kernel(inline='always')
+def ensemble_select(ensemble, state, buffers, now, explore_kind, explore_param, n_actions):
+    """Step (1) of §3.2.2 in slice ``now``: every learner's outputs for s, aggregated, explored; returns a.
+
+    ``state`` is one run's (:func:`run_state`); ``buffers.features[now]`` holds
+    s's active features. Leaves each learner's values (``values[now, i]``, V
+    last) and decision (``votes[i]``): the weights and the TD update read
+    them. ``explore_param`` is ε, the temperature or the semi-uniform
+    parameter of ``explore_kind`` (§2.1.6) at this episode.
+    """
+    m = ensemble.int_params.shape[0]
+    values = buffers.values[now]
+    features = buffers.features[now]
+    counts = buffers.counts[now]
     for i in range(m):
-        lk.state_values(W[i], features[i], n_features[i], n_actions + 1, values[i])
-        votes[i] = argmax_random(values[i], n_actions, rng)
-    if m == 1 and explore_kind == EPSILON_GREEDY and (rule == MAJORITY or rule == PLURALITY) and (
-            not weighted or weights[0] > 0.0):
-        # A lone voter's decision wins either vote, so the scores would be one-hot on
+        lk.state_values(state.W[i], features[i], counts[i], n_actions + 1, values[i])
+        buffers.votes[i] = argmax_random(values[i], n_actions, state.rng)
+    if m == 1 and explore_kind == EPSILON_GREEDY and LONE_VOTE_DECIDES[ensemble.rule] and (
+            not ensemble.weighted or state.weights[0] > 0.0):
+        # A lone voter's decision wins the vote, so the scores would be one-hot on
         # it and ε-greedy on them makes the same draws as this (the individual-learner
         # columns of every table take this path).
-        if explore_param > 0.0 and uniform(rng) < explore_param:
-            return randint(rng, n_actions)
-        return votes[0]
-    if rule == AVERAGE_PROBABILITY or rule == MAXIMAL_PROBABILITY:
+        if explore_param > 0.0 and uniform(state.rng) < explore_param:
+            return randint(state.rng, n_actions)
+        return buffers.votes[0]
+    if NEEDS_PROBABILITIES[ensemble.rule]:
         for i in range(m):
-            kind = int_params[i, lk.I_POLICY]
-            param = float_params[i, lk.P_POLICY_PARAM]
+            kind = ensemble.int_params[i, lk.I_POLICY]
+            param = ensemble.float_params[i, lk.P_POLICY_PARAM]
             action_probabilities(
                 explore_kind if kind < 0 else kind, explore_param if param < 0 else param,
-                values[i], n_actions, probs[i],
+                values[i], n_actions, buffers.probs[i],
             )
-    aggregate(rule, values, probs, votes, weights if weighted else ones, m, n_actions, rng, scores, work)
-    return sample_action(explore_kind, explore_param, scores, n_actions, rng, work[0])
+    aggregate(ensemble.rule, values, buffers.probs, buffers.votes, state.weights if ensemble.weighted else buffers.ones, m, n_actions, state.rng,
+              buffers.scores, buffers.work)
+    return sample_action(explore_kind, explore_param, buffers.scores, n_actions, state.rng, buffers.work[0])
 
 
 @kernel(inline='always')
-def ensemble_learn(
-    int_params, float_params, W, rho, trace_slot, trace_value, trace_count, pos,
-    features_t, n_features_t, a_t, r_t1, values_t1, a_t1, terminal, n_actions,
-):
-    """Step (4) of §3.2.2: every learner updates from the executed transition."""
-    for i in range(int_params.shape[0]):
+def ensemble_learn(ensemble, state, buffers, now, a_t, r_t1, a_t1, terminal, n_actions):
+    """Step (4) of §3.2.2: every learner updates from the executed transition (s_t, a_t, r_t1, s_t1, a_t1).
+
+    s_t's features and values are slice ``now``, s_t1's the other one.
+    """
+    after = 1 - now
+    for i in range(ensemble.int_params.shape[0]):
         lk.td_update(
-            i, int_params[i], float_params[i], W[i], rho, trace_slot[i], trace_value[i],
-            trace_count, pos[i], features_t[i], n_features_t[i], a_t, r_t1, values_t1[i], a_t1, terminal, n_actions,
+            i, ensemble.int_params[i], ensemble.float_params[i], state.W[i], state.rho, state.trace_slot[i], state.trace_value[i],
+            state.trace_count, state.pos[i], buffers.features[now, i], buffers.counts[now, i], a_t, r_t1, buffers.values[after, i], a_t1,
+            terminal, n_actions,
         )
 
 
+@kernel(inline='always')
+def ensemble_reward(ensemble, state, buffers, a_t, r_t1):
+    """Step (3) of §3.2.2: the weights learn from who agreed with a_t (``buffers.votes``) and from r_t1."""
+    update_weights(ensemble.weight_method, ensemble.weight_params, state.weights, buffers.votes, a_t, r_t1,
+                   state.weight_memory, ensemble.int_params.shape[0])
+
+
+@kernel(inline='always')
+def ensemble_step(ensemble, state, buffers, now, a_t, r_t1, terminal, explore_kind, explore_param, n_actions):
+    """The learning procedure of §3.2.2 after the environment answered a_t with r_t1 and s_t1; returns a_t1.
+
+    The one copy of the sequence that every compiled loop and :class:`AMRLSAgent`
+    run: (3) the weights learn from who agreed with a_t and from r_t1; (1) unless
+    s_t1 is terminal, the ensemble selects a_t1 in s_t1, whose features the
+    caller has put in slice ``1 - now``; (4) every learner updates from
+    (s_t, a_t, r_t1, s_t1, a_t1). The caller then swaps the slices
+    (``now = 1 - now``). At a terminal s_t1, a_t1 is 0 and nothing bootstraps.
+    """
+    ensemble_reward(ensemble, state, buffers, a_t, r_t1)
+    a_t1 = 0
+    if not terminal:
+        a_t1 = ensemble_select(ensemble, state, buffers, 1 - now, explore_kind, explore_param, n_actions)
+    ensemble_learn(ensemble, state, buffers, now, a_t, r_t1, a_t1, terminal, n_actions)
+    return a_t1
+
+
 @kernel
-def begin_episode(int_params, trace_slot, trace_count, pos, weight_method, stage_starts, stage_weights,
-                  weights, episode):
-    """Clear every learner's traces; apply the weight stage of ``episode``."""
-    for i in range(int_params.shape[0]):
-        lk.clear_traces(trace_slot[i], trace_count, pos[i], i)
-    if weight_method == STAGED:
-        staged_weights(stage_starts, stage_weights, episode, weights, int_params.shape[0])
+def begin_episode(ensemble, state, episode):
+    """Clear every learner's traces; apply the weight stage of ``episode`` (§3.4.2's staged weights)."""
+    for i in range(ensemble.int_params.shape[0]):
+        lk.clear_traces(state.trace_slot[i], state.trace_count, state.pos[i], i)
+    if ensemble.weight_method == STAGED:
+        staged_weights(ensemble.stage_starts, ensemble.stage_weights, episode, state.weights, ensemble.int_params.shape[0])
+
+
+@kernel
+def end_episode(ensemble, state, episode_return):
+    """The per-episode part of the weights (the performance method's credit, §3.4.2)."""
+    end_episode_weights(ensemble.weight_method, ensemble.weight_params, state.weights, state.weight_memory,
+                        episode_return, ensemble.int_params.shape[0])
+
+
+@kernel
+def select_action(ensemble, state, buffers, now, explore_kind, explore_param, n_actions):
+    """:func:`ensemble_select` as a call of its own: an episode's first action, a greedy probe.
+
+    A loop inlines :func:`ensemble_select` once, through :func:`ensemble_step`;
+    its other selections call this. (Inlined twice into one function, numba
+    0.68 lost a store to ``buffers.votes`` in one of the copies: the records
+    changed. Once per episode a call costs nothing measurable.)
+    """
+    return ensemble_select(ensemble, state, buffers, now, explore_kind, explore_param, n_actions)
+
+
+@kernel
+def _agent_step(ensemble, state, buffers, now, a_t, r_t1, terminal, explore_kind, explore_param, n_actions):
+    return ensemble_step(ensemble, state, buffers, now, a_t, r_t1, terminal, explore_kind, explore_param, n_actions)
 
 
 def _agent_paths(path) -> tuple[Path, Path]:
@@ -320,18 +447,10 @@ class AMRLSAgent:
         self.seed = seed
         self.featurize = featurize or self._tabular
         self.state = allocate_state(self.compiled, 1, self.n_features, self.n_actions, seed)
-        m = spec.m
-        self._values = np.zeros((m, n_actions + 1))
-        self._values_next = np.zeros((m, n_actions + 1))
-        self._probs = np.zeros((m, n_actions))
-        self._votes = np.zeros(m, dtype=np.int64)
-        self._scores = np.zeros(n_actions)
-        self._ones = np.ones(m)
-        self._work = np.zeros((3, n_actions))
-        self._features = np.zeros((m, self.n_active), dtype=np.int64)
-        self._features_next = np.zeros((m, self.n_active), dtype=np.int64)
-        self._counts = np.zeros(m, dtype=np.int64)
-        self._counts_next = np.zeros(m, dtype=np.int64)
+        self._run = AgentState(*(field[0] for field in self.state))  # run 0's slice, what the kernels take
+        self._buffers = allocate_buffers(spec.m, self.n_actions, self.n_active)
+        self._greedy_buffers = allocate_buffers(spec.m, self.n_actions, self.n_active)
+        self._now = 0
         self.episode = 0
         self._action = -1
         self._explore_param = 0.0
@@ -343,41 +462,34 @@ class AMRLSAgent:
             raise ValueError(f"observation {obs!r} is not a state index in 0..{self.n_features - 1}")
         return np.array([index])
 
-    def _load_features(self, obs, features, counts) -> None:
+    def _load_features(self, obs, buffers: StepBuffers, now: int) -> None:
         active = np.asarray(self.featurize(obs), dtype=np.int64).ravel()
         if active.size > self.n_active or (active.size and (active.min() < 0 or active.max() >= self.n_features)):
             raise ValueError(f"feature map returned invalid indices {active!r} for {self.n_features} features")
-        features[:, : active.size] = active
-        counts[:] = active.size
+        buffers.features[now, :, : active.size] = active
+        buffers.counts[now] = active.size
 
     # -- acting -------------------------------------------------------------------------------
-    def _select(self, obs, explore_param, values, features, counts, votes=None, explore_kind=None) -> int:
-        self._load_features(obs, features, counts)
-        c, s = self.compiled, self.state
-        return int(ensemble_select(
-            c.int_params, c.float_params, c.rule, c.weighted, s.weights[0],
-            int(c.explore[0]) if explore_kind is None else explore_kind, explore_param,
-            s.W[0], features, counts, self.n_actions, s.rng[0], values, self._probs,
-            self._votes if votes is None else votes, self._scores, self._ones, self._work,
-        ))
-
     def greedy_action(self, obs) -> int:
         """The ensemble's action with exploration off: the best aggregated score, ties at random.
 
         Uses its own buffers, so it can be called mid-episode without disturbing
         what the next :meth:`step` learns from.
         """
-        return self._select(obs, 0.0, np.zeros_like(self._values), np.zeros_like(self._features),
-                            np.zeros_like(self._counts), votes=np.zeros_like(self._votes), explore_kind=EPSILON_GREEDY)
+        self._load_features(obs, self._greedy_buffers, 0)
+        return int(select_action(self.compiled, self._run, self._greedy_buffers, 0, EPSILON_GREEDY, 0.0,
+                                 self.n_actions))
 
     def begin_episode(self, obs) -> int:
         """Start an episode in ``obs``; returns the first action."""
-        c, s = self.compiled, self.state
-        begin_episode(c.int_params, s.trace_slot[0], s.trace_count[0], s.pos[0], c.weight_method,
-                      c.stage_starts, c.stage_weights, s.weights[0], self.episode)
+        c = self.compiled
+        begin_episode(c, self._run, self.episode)
         self._explore_param = float(exploration_parameter(c.explore, self.episode))
         self._return = 0.0
-        self._action = self._select(obs, self._explore_param, self._values, self._features, self._counts)
+        self._now = 0
+        self._load_features(obs, self._buffers, 0)
+        self._action = int(select_action(c, self._run, self._buffers, 0, int(c.explore[0]), self._explore_param,
+                                         self.n_actions))
         return self._action
 
     def step(self, reward, obs, terminated: bool, truncated: bool = False) -> int | None:
@@ -387,24 +499,16 @@ class AMRLSAgent:
         reward = float(reward)
         if not math.isfinite(reward):
             raise ValueError(f"reward must be a finite number, got {reward!r}")
-        c, s = self.compiled, self.state
-        update_weights(c.weight_method, c.weight_params, s.weights[0], self._votes, self._action, reward,
-                       s.weight_memory[0], self.spec.m)
+        c = self.compiled
         self._return += reward
-        done = bool(terminated or truncated)
-        next_action = 0
+        terminated = bool(terminated)
         if not terminated:
-            next_action = self._select(obs, self._explore_param, self._values_next, self._features_next,
-                                       self._counts_next)
-        ensemble_learn(c.int_params, c.float_params, s.W[0], s.rho[0], s.trace_slot[0],
-                       s.trace_value[0], s.trace_count[0], s.pos[0], self._features, self._counts, self._action,
-                       reward, self._values_next, next_action, bool(terminated), self.n_actions)
-        self._features, self._features_next = self._features_next, self._features
-        self._counts, self._counts_next = self._counts_next, self._counts
-        self._values, self._values_next = self._values_next, self._values
-        if done:
-            end_episode_weights(c.weight_method, c.weight_params, s.weights[0], s.weight_memory[0], self._return,
-                                self.spec.m)
+            self._load_features(obs, self._buffers, 1 - self._now)
+        next_action = int(_agent_step(c, self._run, self._buffers, self._now, self._action, reward, terminated,
+                                      int(c.explore[0]), self._explore_param, self.n_actions))
+        self._now = 1 - self._now
+        if terminated or truncated:
+            end_episode(c, self._run, self._return)
             self.episode += 1
             self._action = -1
             return None
@@ -413,12 +517,12 @@ class AMRLSAgent:
 
     def q_values(self, obs) -> np.ndarray:
         """Each learner's action values at ``obs``, shape ``(m, n_actions)`` (AC: actor preferences)."""
-        features = np.zeros_like(self._features)
-        counts = np.zeros_like(self._counts)
-        self._load_features(obs, features, counts)
+        buffers = self._greedy_buffers
+        self._load_features(obs, buffers, 0)
         out = np.zeros((self.spec.m, self.n_actions + 1))
         for i in range(self.spec.m):
-            lk.state_values(self.state.W[0, i], features[i], counts[i], self.n_actions + 1, out[i])
+            lk.state_values(self.state.W[0, i], buffers.features[0, i], buffers.counts[0, i], self.n_actions + 1,
+                            out[i])
         return out[:, : self.n_actions]
 
     def outputs(self, obs) -> dict[str, np.ndarray]:

@@ -4,8 +4,7 @@
 repeats. Between processes the same build, loaded from the same numba cache,
 moves by several per cent: address-space randomisation places its machine
 code and arrays differently, and the rest of the machine does the rest. This
-script times the one-core maze lines ((a), its specialised reference loop, and
-(b)) in ``N`` fresh processes, exactly as ``amrls bench`` does, and prints the
+script times the one-core maze lines (a) and (b) in ``N`` fresh processes, exactly as ``amrls bench`` does, and prints the
 lowest, median and highest of their fastest repeats, and how many processes
 reached the project's target where a line has one.
 """

@@ -44,9 +44,14 @@ from amrls.envs.pursuit import (
     random_baseline,
     relative_state,
 )
-from amrls.envs.cartpole import cartpole_failed, cartpole_random_start, cartpole_reward, cartpole_step
-from amrls.envs.mountain_car import mountain_car_reward, mountain_car_start, mountain_car_step
-from amrls.envs.classic_gym import CartPoleEnv, MountainCarEnv
+from amrls.envs import cartpole, mountain_car
+from amrls.envs.protocol import TASKS, Task, TaskInfo, get_task, register_task
+
+# The control tasks of the compiled loop and of TaskEnv (amrls.envs.protocol): one line a task.
+for _task_module in (cartpole, mountain_car):
+    register_task(_task_module)
+
+from amrls.envs.classic_gym import CartPoleEnv, MountainCarEnv, TaskEnv  # noqa: E402 (after the registrations)
 
 __all__ = [
     "ACTION_NAMES",
@@ -54,13 +59,12 @@ __all__ = [
     "CartPoleEnv",
     "MOUNTAIN_CAR_ENV_ID",
     "MountainCarEnv",
-    "cartpole_failed",
-    "cartpole_random_start",
-    "cartpole_reward",
-    "cartpole_step",
-    "mountain_car_reward",
-    "mountain_car_start",
-    "mountain_car_step",
+    "TASKS",
+    "Task",
+    "TaskEnv",
+    "TaskInfo",
+    "get_task",
+    "register_task",
     "DOWN",
     "LEFT",
     "MAPS_DIR",

@@ -46,7 +46,7 @@ Conventions
   (:data:`X_THRESHOLD`), tested on the new state.
 * Reward (§5.3.1): :data:`BALANCED_REWARD` ``= 0`` while balanced,
   :data:`FAILURE_REWARD` ``= -2`` on the failing step
-  (:func:`cartpole_reward`). Gymnasium pays +1 per step by default, or 0 and
+  (:func:`reward`). Gymnasium pays +1 per step by default, or 0 and
   -1 with ``sutton_barto_reward=True``; Barto et al. use -1 on failure.
 * Start (§5.3.1): every episode starts at ``x = x_dot = theta = theta_dot = 0``
   (:data:`START_STATE`). Gymnasium instead draws each variable uniformly in
@@ -56,42 +56,21 @@ Conventions
   :data:`MAX_FAILURES` ``= 1_000`` failed episodes (§5.3.1); those counts
   belong to the training loop, not to the dynamics.
 
-All state is carried in plain float64 scalars: the kernels take and return
-scalars and never allocate, so they can be called from compiled run loops
-(and from :class:`amrls.envs.classic_gym.CartPoleEnv`, which executes the
-very same function).
+Task protocol (:mod:`amrls.envs.protocol`): the constants below are the
+defaults of :data:`PARAMETERS`, and every compiled function reads them from
+the parameter array ``params`` (column indices ``P_*``), so a variant (a
+heavier pole, a random start) is a different array, not different code. The
+Gymnasium wrapper :class:`amrls.envs.classic_gym.CartPoleEnv` and the
+compiled control loop execute these same functions.
 """
 
 from __future__ import annotations
 
 import math
 
-from amrls.utils.jit import kernel
+import numpy as np
 
-__all__ = [
-    "BALANCED_REWARD",
-    "FAILURE_REWARD",
-    "FORCE_MAG",
-    "GRAVITY",
-    "MAX_FAILURES",
-    "N_ACTIONS",
-    "POLE_HALF_LENGTH",
-    "POLE_MASS",
-    "POLE_MASS_LENGTH",
-    "PUSH_LEFT",
-    "PUSH_RIGHT",
-    "RANDOM_START_HALF_WIDTH",
-    "START_STATE",
-    "SUCCESS_STEPS",
-    "TAU",
-    "THETA_THRESHOLD",
-    "TOTAL_MASS",
-    "X_THRESHOLD",
-    "cartpole_failed",
-    "cartpole_random_start",
-    "cartpole_reward",
-    "cartpole_step",
-]
+from amrls.utils.jit import kernel
 
 # Table 5.7.
 GRAVITY = 9.8
@@ -104,8 +83,6 @@ POLE_HALF_LENGTH = 0.5
 """l, m: half the pole's length (distance from the hinge to the pole's centre of mass)."""
 FORCE_MAG = 10.0
 """F, N: magnitude of the push."""
-POLE_MASS_LENGTH = POLE_MASS * POLE_HALF_LENGTH
-"""m_p·l, kg·m."""
 
 # §5.3.1.
 TAU = 0.02
@@ -124,26 +101,66 @@ SUCCESS_STEPS = 100_000
 """Consecutive balanced steps that make a training run successful."""
 MAX_FAILURES = 1_000
 """Failed episodes after which a training run has failed."""
-
-PUSH_LEFT, PUSH_RIGHT = 0, 1
-N_ACTIONS = 2
-
 RANDOM_START_HALF_WIDTH = 0.05
 """Gymnasium's random start: each state variable uniform in ``±0.05``."""
 
+PUSH_LEFT, PUSH_RIGHT = 0, 1
+
+# ---- the task protocol ------------------------------------------------------------------------
+NAME = "cartpole"
+PARAMETERS = {
+    "gravity": GRAVITY,
+    "pole_mass": POLE_MASS,
+    "total_mass": TOTAL_MASS,
+    "pole_half_length": POLE_HALF_LENGTH,
+    "force": FORCE_MAG,
+    "tau": TAU,
+    "x_threshold": X_THRESHOLD,
+    "theta_threshold": THETA_THRESHOLD,
+    "balanced_reward": BALANCED_REWARD,
+    "failure_reward": FAILURE_REWARD,
+    "random_start": 0.0,  # 1: Gymnasium's start, each variable uniform in ±random_start_half_width
+    "random_start_half_width": RANDOM_START_HALF_WIDTH,
+}
+"""Parameter names and defaults (Table 5.7, §5.3.1), in the order of the parameter array."""
+(P_GRAVITY, P_POLE_MASS, P_TOTAL_MASS, P_HALF_LENGTH, P_FORCE, P_TAU, P_X_THRESHOLD, P_THETA_THRESHOLD,
+ P_BALANCED_REWARD, P_FAILURE_REWARD, P_RANDOM_START, P_HALF_WIDTH) = range(len(PARAMETERS))
+DEFAULT_PARAMS = np.array(list(PARAMETERS.values()))
+"""The default parameter array."""
+STATE_SIZE = OBS_SIZE = 4
+N_ACTIONS = 2
+ACTION_NAMES = ("push left", "push right")
+SUCCESS = "balance"
+
+
+def observation_bounds(params):
+    """Gymnasium's CartPole bounds: twice the failure thresholds for ``x`` and ``theta``, unbounded velocities."""
+    high = np.array([2 * params[P_X_THRESHOLD], np.inf, 2 * params[P_THETA_THRESHOLD], np.inf])
+    return -high, high
+
+
+def default_features():
+    """Barto, Sutton & Anderson's 162 boxes (§5.3.1)."""
+    from amrls.features import FeatureMap
+
+    return FeatureMap.boxes()
+
 
 @kernel
-def cartpole_failed(x, theta):
+def cartpole_failed(params, x, theta):
     """Whether the state is out of control (§5.3.1): ``|x| > 2.4`` or ``|theta| > 12°``."""
-    return x < -X_THRESHOLD or x > X_THRESHOLD or theta < -THETA_THRESHOLD or theta > THETA_THRESHOLD
+    x_limit, theta_limit = params[P_X_THRESHOLD], params[P_THETA_THRESHOLD]
+    return x < -x_limit or x > x_limit or theta < -theta_limit or theta > theta_limit
 
 
 @kernel
-def cartpole_step(x, x_dot, theta, theta_dot, action):
+def cartpole_step(params, x, x_dot, theta, theta_dot, action):
     """One sample period of the cart-pole system, Eqs. (5.2)-(5.3) + §5.3.1's semi-implicit Euler.
 
     Parameters
     ----------
+    params : float64 array
+        The parameter array (:data:`PARAMETERS`).
     x, x_dot, theta, theta_dot : float
         Cart position (m), cart velocity (m/s), pole angle (rad, positive
         leaning right), pole angular velocity (rad/s).
@@ -156,35 +173,31 @@ def cartpole_step(x, x_dot, theta, theta_dot, action):
     x, x_dot, theta, theta_dot : float
         The state ``TAU`` seconds later.
     failed : bool
-        :func:`cartpole_failed` of the new state. The reward is
-        :func:`cartpole_reward` ``(failed)``.
+        :func:`cartpole_failed` of the new state.
     """
-    force = FORCE_MAG if action == 1 else -FORCE_MAG
+    gravity, pole_mass, total_mass = params[P_GRAVITY], params[P_POLE_MASS], params[P_TOTAL_MASS]
+    half_length, tau = params[P_HALF_LENGTH], params[P_TAU]
+    pole_mass_length = pole_mass * half_length
+    force = params[P_FORCE] if action == 1 else -params[P_FORCE]
     cos_theta = math.cos(theta)
     sin_theta = math.sin(theta)
     # Eq. (5.2) with numerator and denominator divided by m (pole.c / Gymnasium form).
-    temp = (force + POLE_MASS_LENGTH * (theta_dot * theta_dot) * sin_theta) / TOTAL_MASS
-    theta_acc = (GRAVITY * sin_theta - cos_theta * temp) / (
-        POLE_HALF_LENGTH * (4.0 / 3.0 - POLE_MASS * (cos_theta * cos_theta) / TOTAL_MASS)
+    temp = (force + pole_mass_length * (theta_dot * theta_dot) * sin_theta) / total_mass
+    theta_acc = (gravity * sin_theta - cos_theta * temp) / (
+        half_length * (4.0 / 3.0 - pole_mass * (cos_theta * cos_theta) / total_mass)
     )
     # Eq. (5.3).
-    x_acc = temp - POLE_MASS_LENGTH * theta_acc * cos_theta / TOTAL_MASS
+    x_acc = temp - pole_mass_length * theta_acc * cos_theta / total_mass
     # Semi-implicit Euler: velocities first, positions from the new velocities.
-    x_dot = x_dot + TAU * x_acc
-    x = x + TAU * x_dot
-    theta_dot = theta_dot + TAU * theta_acc
-    theta = theta + TAU * theta_dot
-    return x, x_dot, theta, theta_dot, cartpole_failed(x, theta)
+    x_dot = x_dot + tau * x_acc
+    x = x + tau * x_dot
+    theta_dot = theta_dot + tau * theta_acc
+    theta = theta + tau * theta_dot
+    return x, x_dot, theta, theta_dot, cartpole_failed(params, x, theta)
 
 
 @kernel
-def cartpole_reward(failed):
-    """Reward of §5.3.1: :data:`FAILURE_REWARD` (-2) on failure, :data:`BALANCED_REWARD` (0) otherwise."""
-    return FAILURE_REWARD if failed else BALANCED_REWARD
-
-
-@kernel
-def cartpole_random_start(u0, u1, u2, u3):
+def cartpole_random_start(params, u0, u1, u2, u3):
     """Gymnasium's random start: map four ``u ~ U[0, 1)`` to ``(x, x_dot, theta, theta_dot)`` in ``±0.05``.
 
     Computed as ``low + (high - low) * u``, the formula of numpy's
@@ -192,6 +205,47 @@ def cartpole_random_start(u0, u1, u2, u3):
     start state exactly. The dissertation's episodes start at
     :data:`START_STATE` instead.
     """
-    low = -RANDOM_START_HALF_WIDTH
-    width = RANDOM_START_HALF_WIDTH - low
+    low = -params[P_HALF_WIDTH]
+    width = params[P_HALF_WIDTH] - low
     return low + width * u0, low + width * u1, low + width * u2, low + width * u3
+
+
+@kernel
+def initial_draws(params):
+    """Four uniform numbers for Gymnasium's random start, none for §5.3.1's rest state."""
+    return 4 if params[P_RANDOM_START] != 0.0 else 0
+
+
+@kernel
+def initial(params, u, state):
+    """At rest (§5.3.1), or Gymnasium's ±0.05 start with ``random_start``."""
+    if params[P_RANDOM_START] != 0.0:
+        state[0], state[1], state[2], state[3] = cartpole_random_start(params, u[0], u[1], u[2], u[3])
+    else:
+        state[0], state[1], state[2], state[3] = 0.0, 0.0, 0.0, 0.0
+
+
+@kernel
+def transition(params, state, action, next_state):
+    """:func:`cartpole_step` over state arrays."""
+    x, x_dot, theta, theta_dot, _ = cartpole_step(params, state[0], state[1], state[2], state[3], action)
+    next_state[0], next_state[1], next_state[2], next_state[3] = x, x_dot, theta, theta_dot
+
+
+@kernel
+def observation(params, state, obs):
+    """The agent sees the whole state ``(x, x_dot, theta, theta_dot)``."""
+    for j in range(4):
+        obs[j] = state[j]
+
+
+@kernel
+def terminal(params, state):
+    """Failure (§5.3.1) ends the episode."""
+    return cartpole_failed(params, state[0], state[2])
+
+
+@kernel
+def reward(params, state, action, next_state):
+    """Reward of §5.3.1: −2 on the failing step, 0 otherwise."""
+    return params[P_FAILURE_REWARD] if terminal(params, next_state) else params[P_BALANCED_REWARD]

@@ -1,9 +1,10 @@
 """Gymnasium wrappers of the cart-pole (§5.3) and mountain car (§5.4) test beds.
 
-Both classes are thin shells around the compiled kernels of
+Both classes are :class:`TaskEnv` — the Gymnasium env of any task that
+follows the task protocol (:mod:`amrls.envs.protocol`) — over the task modules
 :mod:`amrls.envs.cartpole` and :mod:`amrls.envs.mountain_car`: the compiled
-run loops and these classes execute the very same transition functions, so
-the Python path and the compiled path agree step for step. Registered (see
+run loops and these classes execute the very same protocol functions, so the
+Python path and the compiled path agree step for step. Registered (see
 :func:`amrls.envs.register_envs`) as
 
 * ``amrls/CartPole-v0`` — :class:`CartPoleEnv`, truncated by Gymnasium's
@@ -36,39 +37,114 @@ from gymnasium import spaces
 from amrls.envs import cartpole as cp
 from amrls.envs import mountain_car as mc
 from amrls.envs.gym_base import SteppedEnv, reset_options
+from amrls.envs.protocol import Task, get_task, reset_once, step_once
 
-__all__ = ["CartPoleEnv", "MountainCarEnv"]
+__all__ = ["CartPoleEnv", "MountainCarEnv", "TaskEnv"]
 
 
-def _finite_state(value, size: int, what: str) -> tuple[float, ...]:
+def _finite_state(value, size: int, what: str) -> np.ndarray:
     try:
         state = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"{what} must be {size} numbers, got {value!r}") from None
     if state.shape != (size,) or not np.isfinite(state).all():
         raise ValueError(f"{what} must be {size} finite numbers, got {value!r}")
-    return tuple(float(s) for s in state)
+    return state.copy()
 
 
-class _ClassicControlEnv(SteppedEnv):
-    """What the two wrappers add to :class:`~amrls.envs.gym_base.SteppedEnv`: a float state tuple."""
+class TaskEnv(SteppedEnv):
+    """The Gymnasium env of a registered task (:mod:`amrls.envs.protocol`).
 
-    _state: tuple[float, ...] | None = None
+    Observation: the task's ``observation`` as float64 in a ``Box`` with the
+    task's ``observation_bounds``; actions ``Discrete(N_ACTIONS)``. Each
+    ``reset`` draws the task's ``initial_draws`` uniform numbers from
+    ``self.np_random`` (Gymnasium's seeding); each ``step`` is one compiled
+    call of the protocol's transition, observation, reward and terminal.
 
-    def _obs(self) -> np.ndarray:
-        return np.array(self._state, dtype=np.float64)
+    Parameters
+    ----------
+    task : str or Task
+        A registered task name, or a :class:`~amrls.envs.protocol.Task` (a
+        parameter variant).
+    max_episode_steps : int, optional
+        Truncate episodes after this many steps (``gymnasium.make`` applies its
+        own ``TimeLimit`` instead).
+    render_mode : {"ansi", None}
+    **params
+        Parameter overrides by name (``TaskEnv("cartpole", pole_mass=0.2)``).
 
-    def _start(self, state) -> tuple[np.ndarray, dict[str, Any]]:
-        self._begin(tuple(state))
-        return self._obs(), {}
+    ``reset(options={"state": [...]})`` starts from a given state.
+    """
+
+    metadata = {"render_modes": ["ansi"], "render_fps": 50}
+
+    def __init__(self, task: str | Task = "cartpole", max_episode_steps: int | None = None,
+                 render_mode: str | None = None, **params) -> None:
+        self._configure(render_mode, max_episode_steps)
+        if isinstance(task, Task):
+            if params:
+                raise ValueError("give parameter overrides or a Task, not both")
+            self.task = task
+        else:
+            self.task = get_task(task).make(**params)
+        self.info = self.task.info
+        self.action_names = self.info.action_names
+        low, high = self.info.observation_bounds(self.task)
+        self.observation_space = spaces.Box(low, high, dtype=np.float64)
+        self.action_space = spaces.Discrete(self.info.n_actions)
+        self._now = np.zeros(self.info.state_size)
+        self._next = np.zeros(self.info.state_size)
+        self._obs_buffer = np.zeros(self.info.obs_size)
+
+    def _check_start(self, state: np.ndarray) -> None:
+        """Hook: refuse a given start state (subclasses)."""
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode at the task's start state (or at ``options["state"]``).
+
+        ``seed`` reseeds ``self.np_random`` (the Gymnasium convention).
+        """
+        super().reset(seed=seed)
+        options = reset_options(options, "state")
+        if "state" in options:
+            given = _finite_state(options["state"], self.info.state_size, "the start state")
+            self._check_start(given)
+            self._now[:] = given
+            self.info.module.observation(self.task.params, self._now, self._obs_buffer)
+        else:
+            draws = int(self.info.module.initial_draws(self.task.params))
+            reset_once(self.task, self.np_random.random(draws), self._now, self._obs_buffer)
+        self._begin(tuple(float(v) for v in self._now))
+        return self._obs_buffer.copy(), {}
+
+    def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Apply ``action`` through the task's compiled protocol functions."""
+        action = self._checked_action(action)
+        reward, terminated = step_once(self.task, self._now, action, self._next, self._obs_buffer)
+        self._now, self._next = self._next, self._now
+        self._state = tuple(float(v) for v in self._now)
+        terminated = bool(terminated)
+        return self._obs_buffer.copy(), float(reward), terminated, self._truncated(terminated), {}
 
     @property
     def state(self) -> tuple[float, ...] | None:
         """The current state tuple (None before the first reset)."""
         return self._state
 
+    def render(self) -> str | None:
+        """The state as ``name=value`` pairs (``"ansi"`` mode)."""
+        if not self._can_render():
+            return None
+        if self._state is None:
+            return f"{self.info.name}: not reset"
+        return self._describe(self._state)
 
-class CartPoleEnv(_ClassicControlEnv):
+    def _describe(self, state) -> str:
+        return "  ".join(f"s{j}={v:+.4f}" for j, v in enumerate(state))
+
+
+class CartPoleEnv(TaskEnv):
     """Cart-pole balancing (§5.3): keep the pole within 12° and the cart within ±2.4 m.
 
     Observation: ``(x, x_dot, theta, theta_dot)`` as float64 in a
@@ -77,8 +153,8 @@ class CartPoleEnv(_ClassicControlEnv):
     Actions: ``0`` push left (-10 N), ``1`` push right (+10 N)
     (``Discrete(2)``). Reward: 0 while balanced, -2 on the failing step
     (§5.3.1). The episode terminates on failure. Dynamics:
-    :func:`amrls.envs.cartpole.cartpole_step` (Eqs. 5.2-5.3, semi-implicit
-    Euler with ``TAU = 0.02`` s).
+    :mod:`amrls.envs.cartpole` (Eqs. 5.2-5.3, semi-implicit Euler with
+    ``TAU = 0.02`` s).
 
     Parameters
     ----------
@@ -101,65 +177,21 @@ class CartPoleEnv(_ClassicControlEnv):
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 50}
-    action_names = ("push left", "push right")
 
-    def __init__(
-        self,
-        random_start: bool = False,
-        max_episode_steps: int | None = None,
-        render_mode: str | None = None,
-    ) -> None:
-        self._configure(render_mode, max_episode_steps)
+    def __init__(self, random_start: bool = False, max_episode_steps: int | None = None,
+                 render_mode: str | None = None) -> None:
         self.random_start = bool(random_start)
-        high = np.array([2 * cp.X_THRESHOLD, np.inf, 2 * cp.THETA_THRESHOLD, np.inf], dtype=np.float64)
-        self.observation_space = spaces.Box(-high, high, dtype=np.float64)
-        self.action_space = spaces.Discrete(cp.N_ACTIONS)
+        super().__init__(cp.NAME, max_episode_steps, render_mode, random_start=float(self.random_start))
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode at the zero state (or a random or given one).
-
-        Parameters
-        ----------
-        seed : int, optional
-            Reseeds ``self.np_random`` (the Gymnasium convention).
-        options : dict, optional
-            ``{"state": (x, x_dot, theta, theta_dot)}`` starts there,
-            overriding ``random_start``.
-        """
-        super().reset(seed=seed)
-        options = reset_options(options, "state")
-        if "state" in options:
-            state = _finite_state(options["state"], 4, "the start state (x, x_dot, theta, theta_dot)")
-        elif self.random_start:
-            u = self.np_random.random(4)
-            state = tuple(float(s) for s in cp.cartpole_random_start(u[0], u[1], u[2], u[3]))
-        else:
-            state = cp.START_STATE
-        return self._start(state)
-
-    def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Apply ``action`` through the compiled :func:`~amrls.envs.cartpole.cartpole_step`."""
-        action = self._checked_action(action)
-        x, x_dot, theta, theta_dot, failed = cp.cartpole_step(*self._state, action)
-        self._state = (float(x), float(x_dot), float(theta), float(theta_dot))
-        return self._obs(), float(cp.cartpole_reward(failed)), bool(failed), self._truncated(bool(failed)), {}
-
-    def render(self) -> str | None:
-        """A one-line description of the state (``"ansi"`` mode)."""
-        if not self._can_render():
-            return None
-        if self._state is None:
-            return "cart-pole: not reset"
-        x, x_dot, theta, theta_dot = self._state
+    def _describe(self, state) -> str:
+        x, x_dot, theta, theta_dot = state
         return (
             f"x={x:+.4f} m  x_dot={x_dot:+.4f} m/s  theta={np.degrees(theta):+.3f} deg  "
             f"theta_dot={np.degrees(theta_dot):+.3f} deg/s"
         )
 
 
-class MountainCarEnv(_ClassicControlEnv):
+class MountainCarEnv(TaskEnv):
     """Mountain car (§5.4): drive the underpowered car to the top of the right slope, ``x = 0.5``.
 
     Observation: ``(x, v)`` as float64 in ``Box([-1.2, -0.07], [0.5, 0.07])``
@@ -167,7 +199,8 @@ class MountainCarEnv(_ClassicControlEnv):
     ``-1, 0, +1`` (``Discrete(3)``). Reward: -1 per step, 0 on the step that
     reaches the goal (§5.4.1); the episode terminates there. Start:
     ``x ~ U[-0.6, -0.4]``, ``v = 0`` (Gymnasium's; the dissertation gives
-    none). Dynamics: :func:`amrls.envs.mountain_car.mountain_car_step`.
+    none), one uniform number per reset as Gymnasium's ``MountainCar`` draws,
+    so the same seed gives the same start. Dynamics: :mod:`amrls.envs.mountain_car`.
 
     Parameters
     ----------
@@ -185,58 +218,20 @@ class MountainCarEnv(_ClassicControlEnv):
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 30}
-    action_names = ("reverse", "coast", "forward")
 
     def __init__(self, max_episode_steps: int | None = None, render_mode: str | None = None) -> None:
-        self._configure(render_mode, max_episode_steps)
-        self.observation_space = spaces.Box(
-            np.array([mc.MIN_POSITION, -mc.MAX_SPEED]), np.array([mc.MAX_POSITION, mc.MAX_SPEED]), dtype=np.float64
-        )
-        self.action_space = spaces.Discrete(mc.N_ACTIONS)
+        super().__init__(mc.NAME, max_episode_steps, render_mode)
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode at ``x ~ U[-0.6, -0.4]``, ``v = 0``.
+    def _check_start(self, state: np.ndarray) -> None:
+        if not self.observation_space.contains(state):
+            raise ValueError(
+                f"start state {tuple(float(s) for s in state)} outside x in [{mc.MIN_POSITION}, {mc.MAX_POSITION}], "
+                f"v in [{-mc.MAX_SPEED}, {mc.MAX_SPEED}]"
+            )
 
-        Parameters
-        ----------
-        seed : int, optional
-            Reseeds ``self.np_random`` (the Gymnasium convention). One uniform
-            number is drawn per reset, as Gymnasium's ``MountainCar`` does, so
-            the same seed gives the same start position as Gymnasium.
-        options : dict, optional
-            ``{"state": (x, v)}`` starts there (inside the observation bounds).
-        """
-        super().reset(seed=seed)
-        options = reset_options(options, "state")
-        if "state" in options:
-            state = _finite_state(options["state"], 2, "the start state (x, v)")
-            if not self.observation_space.contains(np.array(state)):
-                raise ValueError(
-                    f"start state {state} outside x in [{mc.MIN_POSITION}, {mc.MAX_POSITION}], "
-                    f"v in [{-mc.MAX_SPEED}, {mc.MAX_SPEED}]"
-                )
-        else:
-            x, v = mc.mountain_car_start(self.np_random.random())
-            state = (float(x), float(v))
-        return self._start(state)
-
-    def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Apply ``action`` through the compiled :func:`~amrls.envs.mountain_car.mountain_car_step`."""
-        action = self._checked_action(action)
-        x, v, reached_goal = mc.mountain_car_step(self._state[0], self._state[1], action)
-        self._state = (float(x), float(v))
-        return (self._obs(), float(mc.mountain_car_reward(reached_goal)), bool(reached_goal),
-                self._truncated(bool(reached_goal)), {})
-
-    def render(self) -> str | None:
-        """The track from -1.2 to 0.5 with the car as ``C`` and the goal as ``G`` (``"ansi"`` mode)."""
-        if not self._can_render():
-            return None
-        if self._state is None:
-            return "mountain car: not reset"
-        x, v = self._state
+    def _describe(self, state) -> str:
+        """The track from -1.2 to 0.5 with the car as ``C`` and the goal as ``G``."""
+        x, v = state
         width = 52
         track = ["_"] * width
         track[-1] = "G"

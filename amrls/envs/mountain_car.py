@@ -26,10 +26,10 @@ Conventions and choices
 * Reward (§5.4.1): "-1 at each time step except at the state where
   ``x_t = 0.5`` ... the reward is 0" — :data:`STEP_REWARD` ``= -1`` for every
   step that does not reach the goal, :data:`GOAL_REWARD` ``= 0`` for the step
-  that does (:func:`mountain_car_reward`). Gymnasium pays -1 on every step,
+  that does (:func:`reward`). Gymnasium pays -1 on every step,
   the last one included.
 * Start: the dissertation does not give it; we use Gymnasium's (and Sutton
-  & Barto's), ``x ~ U[-0.6, -0.4]``, ``v = 0`` (:func:`mountain_car_start`,
+  & Barto's), ``x ~ U[-0.6, -0.4]``, ``v = 0`` (:func:`initial`,
   which takes the uniform number so the caller owns the random stream).
 * Step cap: Eq. (5.4) has no time limit (Gymnasium truncates at 200 steps).
   :data:`MAX_EPISODE_STEPS` ``= 10_000`` is the cap of the Gymnasium
@@ -41,38 +41,20 @@ Differences from Gymnasium's ``MountainCar-v0``: it clips the position at
 always holds on arrival), and its reward on the goal step is -1. Below the
 goal the two models are the same, step for step.
 
-The kernels take and return float64/int scalars and never allocate; the
-Gymnasium wrapper :class:`amrls.envs.classic_gym.MountainCarEnv` calls the
-very same functions.
+Task protocol (:mod:`amrls.envs.protocol`): the constants below are the
+defaults of :data:`PARAMETERS`, and every compiled function reads them from
+the parameter array ``params``; the Gymnasium wrapper
+:class:`amrls.envs.classic_gym.MountainCarEnv` and the compiled control loop
+execute these same functions.
 """
 
 from __future__ import annotations
 
 import math
 
-from amrls.utils.jit import kernel
+import numpy as np
 
-__all__ = [
-    "COAST",
-    "FORCE",
-    "FORWARD",
-    "GOAL_POSITION",
-    "GOAL_REWARD",
-    "GRAVITY",
-    "MAX_EPISODE_STEPS",
-    "MAX_POSITION",
-    "MAX_SPEED",
-    "MIN_POSITION",
-    "N_ACTIONS",
-    "REVERSE",
-    "START_HIGH",
-    "START_LOW",
-    "STEP_REWARD",
-    "mountain_car_anywhere_start",
-    "mountain_car_reward",
-    "mountain_car_start",
-    "mountain_car_step",
-]
+from amrls.utils.jit import kernel
 
 # Eq. (5.4).
 MIN_POSITION = -1.2
@@ -103,12 +85,53 @@ REVERSE, COAST, FORWARD = 0, 1, 2
 N_ACTIONS = 3
 
 
+# ---- the task protocol ------------------------------------------------------------------------
+NAME = "mountain_car"
+PARAMETERS = {
+    "min_position": MIN_POSITION,
+    "max_position": MAX_POSITION,
+    "max_speed": MAX_SPEED,
+    "force": FORCE,
+    "gravity": GRAVITY,
+    "goal_position": GOAL_POSITION,
+    "step_reward": STEP_REWARD,
+    "goal_reward": GOAL_REWARD,
+    "start_low": START_LOW,
+    "start_high": START_HIGH,
+    "random_start": 0.0,  # 1: start anywhere in the state box (exploring starts) instead of [start_low, start_high)
+}
+"""Parameter names and defaults (Eq. 5.4, §5.4.1), in the order of the parameter array."""
+(P_MIN_POSITION, P_MAX_POSITION, P_MAX_SPEED, P_FORCE, P_GRAVITY, P_GOAL_POSITION, P_STEP_REWARD, P_GOAL_REWARD,
+ P_START_LOW, P_START_HIGH, P_RANDOM_START) = range(len(PARAMETERS))
+DEFAULT_PARAMS = np.array(list(PARAMETERS.values()))
+"""The default parameter array."""
+STATE_SIZE = OBS_SIZE = 2
+ACTION_NAMES = ("reverse", "coast", "forward")
+SUCCESS = "goal"
+
+
+def observation_bounds(params):
+    """Eq. (5.4)'s bound1 for ``x`` and bound2 for ``v``."""
+    return (np.array([params[P_MIN_POSITION], -params[P_MAX_SPEED]]),
+            np.array([params[P_MAX_POSITION], params[P_MAX_SPEED]]))
+
+
+def default_features():
+    """The dissertation's tile coding, (N_t, N_p) = (10, 9) (§5.4.1)."""
+    from amrls.features import FeatureMap
+
+    low, high = observation_bounds(DEFAULT_PARAMS)
+    return FeatureMap.tiles(low, high, n_partitions=9, n_tilings=10)
+
+
 @kernel
-def mountain_car_step(x, v, action):
+def mountain_car_step(params, x, v, action):
     """One time step of Eq. (5.4).
 
     Parameters
     ----------
+    params : float64 array
+        The parameter array (:data:`PARAMETERS`).
     x, v : float
         Position in ``[-1.2, 0.5]`` and velocity in ``[-0.07, 0.07]``.
     action : int
@@ -122,47 +145,66 @@ def mountain_car_step(x, v, action):
         ``v' = bound2[v + 0.001 a_t - 0.0025 cos(3x)]``; ``v' = 0`` if the car
         hit the left wall (``x' == -1.2`` with ``v' < 0``).
     reached_goal : bool
-        ``x' >= 0.5``: the episode terminates. The reward is
-        :func:`mountain_car_reward` ``(reached_goal)``.
+        ``x' >= 0.5``: the episode terminates.
     """
+    min_position, max_position, max_speed = params[P_MIN_POSITION], params[P_MAX_POSITION], params[P_MAX_SPEED]
     # Same association as Gymnasium, v + (a·F + cos·(-G)), so the two agree bit for bit.
-    v = v + ((action - 1) * FORCE + math.cos(3.0 * x) * (-GRAVITY))
-    if v < -MAX_SPEED:
-        v = -MAX_SPEED
-    elif v > MAX_SPEED:
-        v = MAX_SPEED
+    v = v + ((action - 1) * params[P_FORCE] + math.cos(3.0 * x) * (-params[P_GRAVITY]))
+    if v < -max_speed:
+        v = -max_speed
+    elif v > max_speed:
+        v = max_speed
     x = x + v
-    if x < MIN_POSITION:
-        x = MIN_POSITION
-    elif x > MAX_POSITION:
-        x = MAX_POSITION
-    if x == MIN_POSITION and v < 0.0:
+    if x < min_position:
+        x = min_position
+    elif x > max_position:
+        x = max_position
+    if x == min_position and v < 0.0:
         v = 0.0
-    return x, v, x >= GOAL_POSITION
+    return x, v, x >= params[P_GOAL_POSITION]
 
 
 @kernel
-def mountain_car_reward(reached_goal):
-    """Reward of §5.4.1: :data:`GOAL_REWARD` (0) on reaching the goal, :data:`STEP_REWARD` (-1) otherwise."""
-    return GOAL_REWARD if reached_goal else STEP_REWARD
+def initial_draws(params):
+    """One uniform number for the standard start, two for a start anywhere in the box."""
+    return 2 if params[P_RANDOM_START] != 0.0 else 1
 
 
 @kernel
-def mountain_car_start(u):
-    """Start state ``(x, v)`` from ``u ~ U[0, 1)``: ``x = -0.6 + 0.2 u`` (in ``[-0.6, -0.4)``), ``v = 0``.
-
-    ``low + (high - low) * u`` is numpy's ``Generator.uniform`` formula, so the
-    same uniform number gives Gymnasium's start position exactly.
-    """
-    return START_LOW + (START_HIGH - START_LOW) * u, 0.0
+def initial(params, u, state):
+    """``x = low + (high − low)·u``, ``v = 0`` (numpy's ``Generator.uniform`` formula, so Gymnasium's start
+    for the same number); with ``random_start``, ``x ~ U[−1.2, 0.5)``, ``v ~ U[−0.07, 0.07)`` (Sutton &
+    Barto's exploring starts; the dissertation does not say where its episodes start)."""
+    if params[P_RANDOM_START] != 0.0:
+        low, high, speed = params[P_MIN_POSITION], params[P_MAX_POSITION], params[P_MAX_SPEED]
+        state[0] = low + (high - low) * u[0]
+        state[1] = -speed + 2.0 * speed * u[1]
+    else:
+        low, high = params[P_START_LOW], params[P_START_HIGH]
+        state[0] = low + (high - low) * u[0]
+        state[1] = 0.0
 
 
 @kernel
-def mountain_car_anywhere_start(u0, u1):
-    """A start drawn uniformly over the whole state box: ``x ~ U[-1.2, 0.5)``, ``v ~ U[-0.07, 0.07)``.
+def transition(params, state, action, next_state):
+    """:func:`mountain_car_step` over state arrays."""
+    x, v, _ = mountain_car_step(params, state[0], state[1], action)
+    next_state[0], next_state[1] = x, v
 
-    Sutton & Barto's exploring-starts variant; the dissertation does not say
-    where its episodes start, and its step counts are below what the standard
-    start allows (see ``amrls.experiments.mountain_car``).
-    """
-    return MIN_POSITION + (MAX_POSITION - MIN_POSITION) * u0, -MAX_SPEED + 2.0 * MAX_SPEED * u1
+
+@kernel
+def observation(params, state, obs):
+    """The agent sees ``(x, v)``."""
+    obs[0], obs[1] = state[0], state[1]
+
+
+@kernel
+def terminal(params, state):
+    """The top of the mountain, ``x >= 0.5``, ends the episode."""
+    return state[0] >= params[P_GOAL_POSITION]
+
+
+@kernel
+def reward(params, state, action, next_state):
+    """Reward of §5.4.1: 0 on the step that reaches the goal, −1 otherwise."""
+    return params[P_GOAL_REWARD] if terminal(params, next_state) else params[P_STEP_REWARD]

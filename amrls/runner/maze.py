@@ -23,10 +23,13 @@ from amrls.ensemble import (
     AgentState,
     CompiledEnsemble,
     EnsembleSpec,
+    allocate_buffers,
     allocate_state,
     begin_episode,
-    ensemble_learn,
-    ensemble_select,
+    end_episode,
+    ensemble_step,
+    run_state,
+    select_action,
 )
 from amrls.envs.maze import (
     ACTION_NAMES,
@@ -42,21 +45,18 @@ from amrls.runner.threads import numba_threads
 from amrls.utils.clock import thread_cpu_time
 from amrls.utils.jit import kernel
 from amrls.utils.rng import uniform
-from amrls.weights.online import end_episode_weights, update_weights
 
 ACTIONS = (0,) * len(ACTION_NAMES)  # the maze's action count as a compile-time length (module docstring)
 
 
 @kernel
-def _greedy_path_length(next_state, blocked, start, goal, cap, int_params, float_params, rule, weighted, weights,
-                        W, features, counts, n_actions, rng, values, probs, votes, scores, ones, work):
+def _greedy_path_length(actions, next_state, blocked, start, goal, cap, ensemble, state, buffers):
     """Steps the exploration-free ensemble needs from ``start`` to ``goal``; −1 if it has not arrived after ``cap``."""
     s = start
     for step in range(1, cap + 1):
-        for i in range(int_params.shape[0]):
-            features[i, 0] = s
-        a = ensemble_select(int_params, float_params, rule, weighted, weights, EPSILON_GREEDY, 0.0, W, features,
-                            counts, n_actions, rng, values[0], probs, votes, scores, ones, work)
+        for i in range(ensemble.int_params.shape[0]):
+            buffers.features[0, i, 0] = s
+        a = select_action(ensemble, state, buffers, 0, EPSILON_GREEDY, 0.0, len(actions))
         s, _, terminated = maze_step(next_state, blocked, goal, s, a, 0.0, 0.0)
         if terminated:
             return step
@@ -64,104 +64,80 @@ def _greedy_path_length(next_state, blocked, start, goal, cap, int_params, float
 
 
 @kernel
-def _run_episode(actions, next_state, blocked, s, goal, step_reward, goal_reward, max_steps, int_params, float_params,
-                 rule, weighted, explore_kind, epsilon, weight_method, weight_params, W, rho, trace_slot, trace_value,
-                 trace_count, pos, weights, weight_memory, rng, values, probs, votes, scores, ones, work, features,
-                 counts):
+def _run_episode(actions, next_state, blocked, s, goal, step_reward, goal_reward, max_steps, ensemble, state,
+                 buffers, explore_kind, explore_param):
     """One episode of §3.2.2's learning procedure from state ``s``; returns ``(steps, return, reached the goal)``.
 
     Its own (not inlined) function, so the step loop has the registers to
     itself: measured 5–15% faster than the same loop inside :func:`_run_one`.
     """
-    m = int_params.shape[0]
+    m = ensemble.int_params.shape[0]
     n_actions = len(actions)
     now = 0
     for i in range(m):
-        features[now, i, 0] = s
-    a = ensemble_select(int_params, float_params, rule, weighted, weights, explore_kind, epsilon, W,
-                        features[now], counts, n_actions, rng, values[now], probs, votes, scores, ones, work)
+        buffers.features[now, i, 0] = s
+    a = select_action(ensemble, state, buffers, now, explore_kind, explore_param, n_actions)
     steps = 0
     total = 0.0
     while True:
-        s_next, reward, terminated = maze_step(next_state, blocked, goal, s, a, step_reward, goal_reward)
+        s, reward, terminated = maze_step(next_state, blocked, goal, s, a, step_reward, goal_reward)
         steps += 1
         total += reward
-        update_weights(weight_method, weight_params, weights, votes, a, reward, weight_memory, m)
-        after = 1 - now
-        a_next = 0
-        if not terminated:
-            for i in range(m):
-                features[after, i, 0] = s_next
-            a_next = ensemble_select(int_params, float_params, rule, weighted, weights, explore_kind, epsilon,
-                                     W, features[after], counts, n_actions, rng, values[after], probs, votes,
-                                     scores, ones, work)
-        ensemble_learn(int_params, float_params, W, rho, trace_slot, trace_value, trace_count, pos,
-                       features[now], counts, a, reward, values[after], a_next, terminated, n_actions)
+        for i in range(m):
+            buffers.features[1 - now, i, 0] = s
+        a = ensemble_step(ensemble, state, buffers, now, a, reward, terminated, explore_kind, explore_param,
+                          n_actions)
+        now = 1 - now
         if terminated or steps >= max_steps:
             return steps, total, terminated
-        s, a, now = s_next, a_next, after
 
 
 @kernel
 def _run_one(actions, next_state, blocked0, blocked, start, goal, step_reward, goal_reward, random_start,
-             noise_start, noise_length, max_steps, int_params, float_params, rule, weighted, explore, weight_method,
-             weight_params, stage_starts, stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights,
-             weight_memory, rng, values, probs, votes, scores, ones, work, features, counts, out_steps, out_return,
-             out_success):
+             noise_start, noise_length, max_steps, ensemble, state, buffers, out_steps, out_return, out_success):
     """One run: every episode of §3.2.2's learning procedure on the maze; returns the final greedy path length.
 
-    ``values`` and ``features`` hold two time slices (t and t+1) that swap roles
-    each step; all buffers belong to this run alone.
+    ``blocked`` is the run's own copy of the maze's walls (Fig. 5.3's obstacle
+    comes and goes in it); all buffers belong to this run alone.
     """
-    m = int_params.shape[0]
-    n_actions = len(actions)
-    explore_kind = int(explore[0])
+    explore_kind = int(ensemble.explore[0])
     obstacle = -1
     for episode in range(out_steps.shape[0]):
         # Fig. 5.3's noise: an obstacle at a random free cell, removed ``noise_length`` episodes later.
         if noise_start >= 0 and episode == noise_start:
-            obstacle = random_obstacle_state(blocked, start, goal, uniform(rng))
+            obstacle = random_obstacle_state(blocked, start, goal, uniform(state.rng))
             blocked[obstacle] = True
         if obstacle >= 0 and episode == noise_start + noise_length:
             blocked[obstacle] = False
             obstacle = -1
-        begin_episode(int_params, trace_slot, trace_count, pos, weight_method, stage_starts,
-                      stage_weights, weights, episode)
-        epsilon = exploration_parameter(explore, episode)
-        s = random_free_state(blocked, goal, uniform(rng)) if random_start else start
+        begin_episode(ensemble, state, episode)
+        explore_param = exploration_parameter(ensemble.explore, episode)
+        s = random_free_state(blocked, goal, uniform(state.rng)) if random_start else start
         steps, total, terminated = _run_episode(
-            actions, next_state, blocked, s, goal, step_reward, goal_reward, max_steps, int_params, float_params,
-            rule, weighted, explore_kind, epsilon, weight_method, weight_params, W, rho, trace_slot, trace_value,
-            trace_count, pos, weights, weight_memory, rng, values, probs, votes, scores, ones, work, features, counts)
-        end_episode_weights(weight_method, weight_params, weights, weight_memory, total, m)
+            actions, next_state, blocked, s, goal, step_reward, goal_reward, max_steps, ensemble, state, buffers,
+            explore_kind, explore_param)
+        end_episode(ensemble, state, total)
         out_steps[episode] = steps
         out_return[episode] = total
         out_success[episode] = terminated
     if obstacle >= 0:
         blocked[obstacle] = False
-    return _greedy_path_length(next_state, blocked0, start, goal, 4 * next_state.shape[0], int_params, float_params,
-                               rule, weighted, weights, W, features[0], counts, n_actions, rng, values, probs, votes,
-                               scores, ones, work)
+    return _greedy_path_length(actions, next_state, blocked0, start, goal, 4 * next_state.shape[0], ensemble, state,
+                               buffers)
 
 
 @njit(cache=True, parallel=True)
 def _run_batch(actions, next_state, blocked0, start, goal, step_reward, goal_reward, random_start, noise_start,
-               noise_length, max_steps, int_params, float_params, rule, weighted, explore, weight_method,
-               weight_params, stage_starts, stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights,
-               weight_memory, rng, out_steps, out_return, out_success, out_greedy, out_cpu):
-    m = int_params.shape[0]
-    n_actions = len(actions)
-    for r in prange(W.shape[0]):
+               noise_length, max_steps, ensemble, state, out_steps, out_return, out_success, out_greedy, out_cpu):
+    m = ensemble.int_params.shape[0]
+    for r in prange(state.W.shape[0]):
         t0 = thread_cpu_time()
+        buffers = allocate_buffers(m, len(actions), 1)
+        buffers.counts[:] = 1  # one active feature: the cell
         out_greedy[r] = _run_one(
             actions, next_state, blocked0, blocked0.copy(), start, goal, step_reward, goal_reward, random_start,
-            noise_start, noise_length, max_steps,
-            int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
-            stage_weights, W[r], rho[r], trace_slot[r], trace_value[r], trace_count[r], pos[r],
-            weights[r], weight_memory[r], rng[r], np.zeros((2, m, n_actions + 1)), np.zeros((m, n_actions)),
-            np.zeros(m, dtype=np.int64), np.zeros(n_actions), np.ones(m), np.zeros((3, n_actions)),
-            np.zeros((2, m, 1), dtype=np.int64), np.ones(m, dtype=np.int64), out_steps[r], out_return[r],
-            out_success[r])
+            noise_start, noise_length, max_steps, ensemble, run_state(state, r), buffers, out_steps[r],
+            out_return[r], out_success[r])
         out_cpu[r] = thread_cpu_time() - t0
 
 
@@ -228,9 +204,7 @@ def run_maze(spec: EnsembleSpec, maze: MazeLayout, *, runs: int, episodes: int, 
     out_cpu = np.zeros(runs)
     with numba_threads(jobs):
         _run_batch(ACTIONS, maze.next_state, maze.blocked, maze.start, maze.goal, float(rewards[0]),
-                   float(rewards[1]), random_start, noise_start, noise_length, max_steps, compiled.int_params,
-                   compiled.float_params, compiled.rule, compiled.weighted, compiled.explore, compiled.weight_method,
-                   compiled.weight_params, compiled.stage_starts, compiled.stage_weights, *state, out_steps,
+                   float(rewards[1]), random_start, noise_start, noise_length, max_steps, compiled, state, out_steps,
                    out_return, out_success, out_greedy, out_cpu)
     return MazeRecords(out_steps, out_return, out_success, out_greedy, out_cpu,
                        np.arange(first_run, first_run + runs), state if keep_state else None)

@@ -83,7 +83,19 @@ from typing import Sequence
 import numpy as np
 from numba import njit, prange
 
-from amrls.ensemble import AgentState, CompiledEnsemble, EnsembleSpec, allocate_state, begin_episode, ensemble_learn, ensemble_select
+from amrls.ensemble import (
+    AgentState,
+    CompiledEnsemble,
+    EnsembleSpec,
+    StepBuffers,
+    allocate_state,
+    begin_episode,
+    end_episode,
+    ensemble_learn,
+    ensemble_reward,
+    ensemble_select,
+    select_action,
+)
 from amrls.envs.pursuit import (
     ABSOLUTE,
     CAPTURE_REWARD,
@@ -107,7 +119,6 @@ from amrls.runner.threads import numba_threads
 from amrls.utils.clock import Rates, measure_rates, thread_cpu_time
 from amrls.utils.jit import kernel
 from amrls.utils.rng import make_states, randint
-from amrls.weights.online import end_episode_weights, update_weights
 
 __all__ = [
     "COOPERATIONS",
@@ -143,51 +154,51 @@ def _prey_located(s, coding, view, width, height, depth):
     return s != NOT_SEEN
 
 
-@kernel
-def _observe_learners(pred_x, pred_y, prey_x, prey_y, p, width, height, depth, coding, views, offsets, features):
-    """Write predator ``p``'s feature for every learner into ``features[:, 0]``; return whether one locates the prey."""
+@kernel(inline='always')
+def _predator(state, buffers, p):
+    """Predator ``p``'s :class:`~amrls.ensemble.AgentState` and :class:`~amrls.ensemble.StepBuffers`.
+
+    ``state`` is one run's, with a predator axis on everything but the shared
+    ``W`` (module docstring, "State layout"); ``buffers`` has a predator axis
+    on the per-predator fields and shares the aggregation's scratch.
+    """
+    return (AgentState(state.W, state.rho[p], state.trace_slot[p], state.trace_value[p], state.trace_count[p],
+                       state.pos[p], state.weights[p], state.weight_memory[p], state.rng[p]),
+            StepBuffers(buffers.values[p], buffers.features[p], buffers.counts[p], buffers.votes[p], buffers.probs,
+                        buffers.scores, buffers.ones, buffers.work))
+
+
+@kernel(inline='always')
+def _observe(p, now, pred_x, pred_y, prey_x, prey_y, width, height, depth, coding, views, offsets, buffers):
+    """Predator ``p``'s feature for every learner into slice ``now``; whether one of them locates the prey."""
     located = False
     for i in range(views.shape[0]):
         s = observe(pred_x, pred_y, prey_x, prey_y, p, width, height, depth, views[i], coding)
-        features[i, 0] = offsets[i] + s
+        buffers.features[now, i, 0] = offsets[i] + s
         if _prey_located(s, coding, views[i], width, height, depth):
             located = True
     return located
 
 
 @kernel
-def _decide(p, pred_x, pred_y, prey_x, prey_y, width, height, depth, coding, views, offsets, random_when_unseen,
-            int_params, float_params, rule, weighted, weights, explore_kind, epsilon, W, features, counts, rng, values,
-            probs, votes, scores, ones, work):
-    """Predator ``p``'s action: observe, aggregate its learners (§3.2.2 step 1), move randomly if blind."""
-    located = _observe_learners(pred_x, pred_y, prey_x, prey_y, p, width, height, depth, coding, views, offsets,
-                                features)
-    a = ensemble_select(int_params, float_params, rule, weighted, weights, explore_kind, epsilon, W, features, counts,
-                        N_ACTIONS, rng, values, probs, votes, scores, ones, work)
-    if random_when_unseen and not located:
-        a = randint(rng, N_ACTIONS)
-    return a
-
-
-@kernel
 def _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture_reward, max_steps, random_policy,
-             random_when_unseen, views, offsets,
-             int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
-             stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights, weight_memory, rng,
-             env_rng, pred_x, pred_y, prey_x, prey_y, actions, next_actions, rewards, totals, values, probs, votes,
-             scores, ones, work, features, counts, out_steps, out_return, out_captured):
+             random_when_unseen, views, offsets, ensemble, state, buffers, env_rng, pred_x, pred_y, prey_x, prey_y,
+             actions, next_actions, rewards, totals, out_steps, out_return, out_captured):
     """One run: every episode of the pursuit domain; all buffers belong to this run alone.
 
-    ``W`` is the run's ``(m, n_actions + 1, B * K)`` weights; ``rho`` …
-    ``rng`` have a leading predator axis; ``offsets[p, i]`` is the first
-    feature of learner ``i``'s block for predator ``p``. ``values`` and
-    ``features`` hold two time slices (t and t+1) that swap roles each step.
-    ``random_policy``: predators move uniformly at random (one draw each from
-    the environment stream, before the prey's) and nothing learns.
+    ``state`` is the run's (``W`` its ``(m, n_actions + 1, B * K)`` weights,
+    the rest with a leading predator axis); ``offsets[p, i]`` is the first
+    feature of learner ``i``'s block for predator ``p``. The predators act on
+    §3.2.2 together: all decide on the same knowledge, the environment moves,
+    every predator's weights learn from its reward, all decide their next
+    action, then the learners update from each predator's transition in
+    predator order. ``random_policy``: predators move uniformly at random (one
+    draw each from the environment stream, before the prey's) and nothing learns.
+    A predator none of whose learners locates the prey moves at random
+    (module docstring); its learners still learn from the executed move.
     """
     n_pred = pred_x.shape[0]
-    m = int_params.shape[0]
-    explore_kind = int(explore[0])
+    explore_kind = int(ensemble.explore[0])
     for episode in range(out_steps.shape[0]):
         pursuit_reset(pred_x, pred_y, prey_x, prey_y, width, height, env_rng)
         for p in range(n_pred):
@@ -204,44 +215,48 @@ def _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture
                 for p in range(n_pred):
                     totals[p] += rewards[p]
         else:
-            epsilon = exploration_parameter(explore, episode)
+            explore_param = exploration_parameter(ensemble.explore, episode)
             now = 0
             for p in range(n_pred):
-                begin_episode(int_params, trace_slot[p], trace_count[p], pos[p], weight_method,
-                              stage_starts, stage_weights, weights[p], episode)
-                actions[p] = _decide(p, pred_x, pred_y, prey_x, prey_y, width, height, depth, coding, views, offsets[p],
-                                     random_when_unseen, int_params, float_params, rule, weighted, weights[p],
-                                     explore_kind, epsilon, W, features[now, p], counts, rng[p], values[now, p], probs,
-                                     votes[p], scores, ones, work)
+                pstate, pbuffers = _predator(state, buffers, p)
+                begin_episode(ensemble, pstate, episode)
+                located = _observe(p, now, pred_x, pred_y, prey_x, prey_y, width, height, depth, coding, views,
+                                   offsets[p], pbuffers)
+                actions[p] = select_action(ensemble, pstate, pbuffers, now, explore_kind, explore_param, N_ACTIONS)
+                if random_when_unseen and not located:
+                    actions[p] = randint(pstate.rng, N_ACTIONS)
             while True:
                 captured = pursuit_step(pred_x, pred_y, prey_x, prey_y, actions, rewards, width, height, move_reward,
                                         capture_reward, walk_in_capture, env_rng) != NO_CAPTURE
                 steps += 1
                 for p in range(n_pred):
                     totals[p] += rewards[p]
-                    update_weights(weight_method, weight_params, weights[p], votes[p], actions[p], rewards[p],
-                                   weight_memory[p], m)
+                    pstate, pbuffers = _predator(state, buffers, p)
+                    ensemble_reward(ensemble, pstate, pbuffers, actions[p], rewards[p])
                 after = 1 - now
                 for p in range(n_pred):
                     next_actions[p] = 0
                     if not captured:
-                        next_actions[p] = _decide(p, pred_x, pred_y, prey_x, prey_y, width, height, depth, coding,
-                                                  views, offsets[p], random_when_unseen, int_params, float_params, rule,
-                                                  weighted, weights[p], explore_kind, epsilon, W, features[after, p],
-                                                  counts, rng[p], values[after, p], probs, votes[p], scores, ones,
-                                                  work)
+                        pstate, pbuffers = _predator(state, buffers, p)
+                        located = _observe(p, after, pred_x, pred_y, prey_x, prey_y, width, height, depth, coding,
+                                           views, offsets[p], pbuffers)
+                        next_actions[p] = ensemble_select(ensemble, pstate, pbuffers, after, explore_kind,
+                                                          explore_param, N_ACTIONS)
+                        if random_when_unseen and not located:
+                            next_actions[p] = randint(pstate.rng, N_ACTIONS)
                 # One update per predator's transition; a shared value function thus learns n_pred times a step.
                 for p in range(n_pred):
-                    ensemble_learn(int_params, float_params, W, rho[p], trace_slot[p],
-                                   trace_value[p], trace_count[p], pos[p], features[now, p], counts, actions[p],
-                                   rewards[p], values[after, p], next_actions[p], captured, N_ACTIONS)
+                    pstate, pbuffers = _predator(state, buffers, p)
+                    ensemble_learn(ensemble, pstate, pbuffers, now, actions[p], rewards[p], next_actions[p], captured,
+                                   N_ACTIONS)
                 if captured or steps >= max_steps:
                     break
                 for p in range(n_pred):
                     actions[p] = next_actions[p]
                 now = after
             for p in range(n_pred):
-                end_episode_weights(weight_method, weight_params, weights[p], weight_memory[p], totals[p], m)
+                pstate, pbuffers = _predator(state, buffers, p)
+                end_episode(ensemble, pstate, totals[p])
         out_steps[episode] = steps
         out_captured[episode] = captured
         for p in range(n_pred):
@@ -250,25 +265,23 @@ def _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture
 
 @njit(cache=True, parallel=True)
 def _run_batch(width, height, depth, coding, walk_in_capture, move_reward, capture_reward, max_steps, random_policy,
-               random_when_unseen, views, offsets, n_pred,
-               int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
-               stage_weights, W, rho, trace_slot, trace_value, trace_count, pos, weights, weight_memory, rng,
-               env_rng, out_steps, out_return, out_captured, out_cpu):
-    m = int_params.shape[0]
-    for r in prange(W.shape[0]):
+               random_when_unseen, views, offsets, n_pred, ensemble, state, env_rng, out_steps, out_return,
+               out_captured, out_cpu):
+    m = ensemble.int_params.shape[0]
+    for r in prange(state.W.shape[0]):
         t0 = thread_cpu_time()
         lo, hi = r * n_pred, (r + 1) * n_pred
+        run = AgentState(state.W[r], state.rho[lo:hi], state.trace_slot[lo:hi], state.trace_value[lo:hi],
+                         state.trace_count[lo:hi], state.pos[lo:hi], state.weights[lo:hi],
+                         state.weight_memory[lo:hi], state.rng[lo:hi])
+        buffers = StepBuffers(np.zeros((n_pred, 2, m, N_ACTIONS + 1)), np.zeros((n_pred, 2, m, 1), dtype=np.int64),
+                              np.ones((n_pred, 2, m), dtype=np.int64), np.zeros((n_pred, m), dtype=np.int64),
+                              np.zeros((m, N_ACTIONS)), np.zeros(N_ACTIONS), np.ones(m), np.zeros((3, N_ACTIONS)))
         _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture_reward, max_steps, random_policy,
-                 random_when_unseen, views, offsets,
-                 int_params, float_params, rule, weighted, explore, weight_method, weight_params, stage_starts,
-                 stage_weights, W[r], rho[lo:hi], trace_slot[lo:hi], trace_value[lo:hi],
-                 trace_count[lo:hi], pos[lo:hi], weights[lo:hi], weight_memory[lo:hi], rng[lo:hi], env_rng[r],
+                 random_when_unseen, views, offsets, ensemble, run, buffers, env_rng[r],
                  np.zeros(n_pred, dtype=np.int64), np.zeros(n_pred, dtype=np.int64), np.zeros(1, dtype=np.int64),
                  np.zeros(1, dtype=np.int64), np.zeros(n_pred, dtype=np.int64), np.zeros(n_pred, dtype=np.int64),
-                 np.zeros(n_pred), np.zeros(n_pred), np.zeros((2, n_pred, m, N_ACTIONS + 1)),
-                 np.zeros((m, N_ACTIONS)), np.zeros((n_pred, m), dtype=np.int64), np.zeros(N_ACTIONS), np.ones(m),
-                 np.zeros((3, N_ACTIONS)), np.zeros((2, n_pred, m, 1), dtype=np.int64), np.ones(m, dtype=np.int64),
-                 out_steps[r], out_return[r], out_captured[r])
+                 np.zeros(n_pred), np.zeros(n_pred), out_steps[r], out_return[r], out_captured[r])
         out_cpu[r] = thread_cpu_time() - t0
 
 
@@ -424,10 +437,7 @@ def _execute(compiled, layout, config, state, env_rng, runs, episodes, max_steps
     with numba_threads(jobs):
         _run_batch(config.width, config.height, config.visual_depth, config.coding_code, config.walk_in_capture,
                    MOVE_REWARD, CAPTURE_REWARD, max_steps, random_policy, random_when_unseen, layout.views,
-                   layout.offsets, n_pred, compiled.int_params, compiled.float_params, compiled.rule,
-                   compiled.weighted, compiled.explore, compiled.weight_method, compiled.weight_params,
-                   compiled.stage_starts, compiled.stage_weights, *state, env_rng, out_steps, out_return,
-                   out_captured, out_cpu)
+                   layout.offsets, n_pred, compiled, state, env_rng, out_steps, out_return, out_captured, out_cpu)
     return out_steps, out_return, out_captured, out_cpu
 
 
