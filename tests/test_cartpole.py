@@ -10,18 +10,37 @@ import numpy as np
 import pytest
 from gymnasium.error import ResetNeeded
 from gymnasium.utils.env_checker import check_env
+from numba import njit
 
-from amrls.envs import (
-    CARTPOLE_ENV_ID,
-    CartPoleEnv,
-    cartpole_failed,
-    cartpole_random_start,
-    cartpole_reward,
-    cartpole_step,
-    register_envs,
-)
+from amrls.envs import CARTPOLE_ENV_ID, CartPoleEnv, register_envs
 from amrls.envs import cartpole as cp
 from amrls.utils.jit import kernel
+
+# The task protocol's functions (amrls.envs.protocol) at the default parameters, in scalar form.
+P = cp.DEFAULT_PARAMS
+
+
+@kernel
+def cartpole_step(x, x_dot, theta, theta_dot, action):
+    return cp.cartpole_step(P, x, x_dot, theta, theta_dot, action)
+
+
+@kernel
+def cartpole_failed(x, theta):
+    return cp.cartpole_failed(P, x, theta)
+
+
+@njit
+def cartpole_reward(failed):
+    """The protocol's reward of a step that ends failed (or balanced)."""
+    end = np.zeros(4)
+    if failed:
+        end[0] = 3.0
+    return cp.reward(P, end, 1, end)
+
+
+def cartpole_random_start(u0, u1, u2, u3):
+    return cp.cartpole_random_start(P, u0, u1, u2, u3)
 
 DEG12 = 12 * 2 * math.pi / 360
 

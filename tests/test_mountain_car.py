@@ -10,17 +10,36 @@ import numpy as np
 import pytest
 from gymnasium.error import ResetNeeded
 from gymnasium.utils.env_checker import check_env
+from numba import njit
 
-from amrls.envs import (
-    MOUNTAIN_CAR_ENV_ID,
-    MountainCarEnv,
-    mountain_car_reward,
-    mountain_car_start,
-    mountain_car_step,
-    register_envs,
-)
+from amrls.envs import MOUNTAIN_CAR_ENV_ID, MountainCarEnv, register_envs
 from amrls.envs import mountain_car as mc
 from amrls.utils.jit import kernel
+
+# The task protocol's functions (amrls.envs.protocol) at the default parameters, in scalar form.
+P = mc.DEFAULT_PARAMS
+
+
+@kernel
+def mountain_car_step(x, v, action):
+    return mc.mountain_car_step(P, x, v, action)
+
+
+@njit
+def mountain_car_reward(reached_goal):
+    """The protocol's reward of a step that ends at the goal (or below it)."""
+    end = np.zeros(2)
+    if reached_goal:
+        end[0] = mc.GOAL_POSITION
+    return mc.reward(P, end, 1, end)
+
+
+@njit
+def mountain_car_start(u):
+    state = np.zeros(2)
+    uniforms = np.full(1, u)
+    mc.initial(P, uniforms, state)
+    return state[0], state[1]
 
 
 def pump(v):
