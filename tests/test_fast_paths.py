@@ -1,8 +1,9 @@
 """The per-step shortcuts must not change a single draw or decision.
 
 ``ensemble_select`` skips the vote tally for a lone voter under ε-greedy
-exploration, and the TD kernel indexes ``W`` through :func:`flat_view`. Both
-are pure speed-ups; these tests compare them against the general path from
+exploration (for every rule whose ``RuleInfo.lone_vote_decides`` says a lone
+vote decides it), and the TD kernel indexes ``W`` through :func:`flat_view`.
+Both are pure speed-ups; these tests compare them against the general path from
 identical random-number states.
 """
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 from numba import njit
 
+from amrls.aggregation import RULES
 from amrls.aggregation.rules import aggregate
 from amrls.ensemble import EnsembleSpec, ensemble_select
 from amrls.learners import LearnerSpec
@@ -36,7 +38,7 @@ def _buffers():
     return (np.zeros((1, N_ACTIONS)), np.zeros(1, dtype=np.int64), np.zeros(N_ACTIONS), np.zeros((3, N_ACTIONS)))
 
 
-@pytest.mark.parametrize("rule", ["mv", "wmv", "pv", "wpv"])
+@pytest.mark.parametrize("rule", [name for name, info in RULES.items() if info.lone_vote_decides])
 @pytest.mark.parametrize("weight", [1.0, 0.0])
 def test_lone_voter_shortcut_makes_the_general_paths_draws(rule, weight):
     spec = EnsembleSpec((LearnerSpec("sarsa"),), rule=rule, weights=WeightSpec("fixed"),

@@ -1,4 +1,16 @@
-"""Names of the aggregation rules, what information each uses, and a NumPy-facing entry point."""
+"""The aggregation rules of §2.3.2 and §3.4.3–3.4.4 by name: what each reads and how it behaves.
+
+:data:`RULES` is the one table of the rules. Everything the rest of the
+library asks about a rule — its kernel code, whether it weights the learners
+(Eq. 3.9), which information type of §3.4.1 it reads, whether it needs the
+learners' probability vectors, whether it needs homogeneous learners, whether
+a lone voter's decision decides it — is an attribute of its :class:`RuleInfo`,
+so no caller spells rule names or codes out. The compiled kernels, which take
+a rule as its integer code, read the same properties from the boolean arrays
+:data:`LONE_VOTE_DECIDES` and :data:`NEEDS_PROBABILITIES` (indexed by code).
+
+:func:`aggregate_scores` applies a rule to NumPy arrays, outside the compiled loops.
+"""
 
 from __future__ import annotations
 
@@ -10,54 +22,107 @@ from amrls.aggregation import rules as _r
 from amrls.exploration.rules import argmax_random
 from amrls.utils.rng import make_states
 
+INFORMATION_TYPES = ("decision", "rank", "probability", "value")  # Types 1–4 of §3.4.1
+
 
 @dataclass(frozen=True)
 class RuleInfo:
-    """One aggregation rule: its kernel code, whether it uses the learned weights, and its input."""
+    """One aggregation rule.
+
+    Attributes
+    ----------
+    code:
+        Its kernel code in :mod:`amrls.aggregation.rules`; a rule and its
+        weighted form share one kernel (an unweighted rule is the weighted one
+        with all weights 1).
+    weighted:
+        Whether each learner's contribution is multiplied by its learned weight
+        (Eq. 3.9; the weights are learned on-line, §3.4.2).
+    information:
+        The information type of §3.4.1 the rule reads: ``decision`` (type 1),
+        ``rank`` (type 2), ``probability`` (type 3) or ``value`` (type 4).
+    lone_vote_decides:
+        With one learner of positive weight, the rule's winner is that
+        learner's decision, even where the learner's values tie (its decision
+        then broke the tie), and the rule draws no random number of its own.
+        Then aggregating and exploring ε-greedily on the scores makes the same
+        draws as exploring on the decision itself (``amrls.ensemble.ensemble_select``).
+    description:
+        One line: the rule and where the dissertation defines it.
+    """
 
     code: int
     weighted: bool
-    information: str  # "decision", "rank", "probability" or "value" (§3.4.1)
+    information: str
+    lone_vote_decides: bool
     description: str
 
+    @property
+    def needs_probabilities(self) -> bool:
+        """Whether the rule reads each learner's probability vector (type 3 of §3.4.1: AP, MP, Eqs. 2.14–2.15)."""
+        return self.information == "probability"
 
-RULES: dict[str, RuleInfo] = {
-    "ap": RuleInfo(_r.AVERAGE_PROBABILITY, False, "probability", "average probability, Eq. (2.14)"),
-    "wap": RuleInfo(_r.AVERAGE_PROBABILITY, True, "probability", "weighted average probability, Eqs. (2.18)/(3.12)"),
-    "mp": RuleInfo(_r.MAXIMAL_PROBABILITY, False, "probability", "maximal probability, Eq. (2.15)"),
-    "wmp": RuleInfo(_r.MAXIMAL_PROBABILITY, True, "probability", "weighted maximal probability, Eqs. (2.15)/(3.9)"),
-    "mv": RuleInfo(_r.MAJORITY, False, "decision", "majority voting, §2.3.2"),
-    "wmv": RuleInfo(_r.MAJORITY, True, "decision", "weighted majority voting (WMV), §2.3.2"),
-    "pv": RuleInfo(_r.PLURALITY, False, "decision", "plurality voting, §2.3.2"),
-    "wpv": RuleInfo(_r.PLURALITY, True, "decision", "weighted plurality voting"),
-    "bc": RuleInfo(_r.BORDA, False, "rank", "Borda count, Eq. (2.17)"),
-    "wbc": RuleInfo(_r.BORDA, True, "rank", "weighted Borda count (WBC), §2.3.2"),
-    "irv": RuleInfo(_r.INSTANT_RUNOFF, False, "rank", "instant runoff voting, §2.3.2"),
-    "wirv": RuleInfo(_r.INSTANT_RUNOFF, True, "rank", "weighted instant runoff voting"),
-    "imv": RuleInfo(_r.IMPROVED_MAJORITY, False, "decision", "improved majority vote for > 2 actions, §3.4.3"),
-    "wimv": RuleInfo(_r.IMPROVED_MAJORITY, True, "decision", "weighted improved majority vote, §3.4.3"),
-    "qv": RuleInfo(_r.Q_VALUE, False, "value", "Q-value aggregation (homogeneous learners), §3.4.4"),
-    "wqv": RuleInfo(_r.Q_VALUE, True, "value", "weighted Q-value aggregation (homogeneous learners), §3.4.4"),
-}
+    @property
+    def needs_homogeneous_learners(self) -> bool:
+        """Whether the rule averages Q-values, which needs one algorithm for every learner (type 4 of §3.4.1, §3.4.4)."""
+        return self.information == "value"
 
-ALIASES = {
-    "average_probability": "ap",
-    "weighted_average_probability": "wap",
-    "maximal_probability": "mp",
-    "weighted_maximal_probability": "wmp",
-    "majority": "mv",
-    "weighted_majority": "wmv",
-    "plurality": "pv",
-    "weighted_plurality": "wpv",
-    "borda": "bc",
-    "weighted_borda": "wbc",
-    "instant_runoff": "irv",
-    "weighted_instant_runoff": "wirv",
-    "improved_majority": "imv",
-    "weighted_improved_majority": "wimv",
-    "q_value": "qv",
-    "weighted_q_value": "wqv",
-}
+
+def _rule_pair(code, short, long, information, lone_vote_decides, plain, weighted):
+    """A rule and its weighted form (``w`` + short name): ``[(name, RuleInfo), ...]`` and their long aliases."""
+    entries = {short: RuleInfo(code, False, information, lone_vote_decides, plain),
+               f"w{short}": RuleInfo(code, True, information, lone_vote_decides, weighted)}
+    return entries, {long: short, f"weighted_{long}": f"w{short}"}
+
+
+# One row per kernel: (code, short name, long name, information type, lone vote decides, the plain
+# form's meaning, the weighted form's). A lone vote decides the voting rules: majority and plurality
+# count it alone; instant runoff finds it a majority in its first round; the improved majority keeps
+# the half holding it at every split. It does not decide the rules that read ranks, probabilities or
+# values, whose own tie-breaking may pick another of the learner's tied maxima.
+_KERNELS = (
+    (_r.AVERAGE_PROBABILITY, "ap", "average_probability", "probability", False,
+     "average probability, Eq. (2.14)", "weighted average probability, Eqs. (2.18)/(3.12)"),
+    (_r.MAXIMAL_PROBABILITY, "mp", "maximal_probability", "probability", False,
+     "maximal probability, Eq. (2.15)", "weighted maximal probability, Eqs. (2.15)/(3.9)"),
+    (_r.MAJORITY, "mv", "majority", "decision", True,
+     "majority voting, §2.3.2 item 3", "weighted majority voting (WMV), §2.3.2 item 8"),
+    (_r.PLURALITY, "pv", "plurality", "decision", True,
+     "plurality voting, §2.3.2 item 4", "weighted plurality voting, §2.3.2 item 4 with Eq. (3.9)"),
+    (_r.BORDA, "bc", "borda", "rank", False,
+     "Borda count, Eq. (2.17)", "weighted Borda count (WBC), §2.3.2 item 9"),
+    (_r.INSTANT_RUNOFF, "irv", "instant_runoff", "rank", True,
+     "instant runoff voting, §2.3.2 item 6", "weighted instant runoff voting, §2.3.2 item 6 with Eq. (3.9)"),
+    (_r.IMPROVED_MAJORITY, "imv", "improved_majority", "decision", True,
+     "improved majority vote for > 2 actions, §3.4.3", "weighted improved majority vote, §3.4.3"),
+    (_r.Q_VALUE, "qv", "q_value", "value", False,
+     "Q-value aggregation (homogeneous learners), §3.4.4",
+     "weighted Q-value aggregation (homogeneous learners), §3.4.4"),
+)
+
+RULES: dict[str, RuleInfo] = {}
+ALIASES: dict[str, str] = {}
+for _row in _KERNELS:
+    _entries, _aliases = _rule_pair(*_row)
+    RULES.update(_entries)
+    ALIASES.update(_aliases)
+del _row, _entries, _aliases
+
+def _by_code(attribute: str) -> np.ndarray:
+    """``attribute`` of every rule as a read-only boolean array indexed by kernel code."""
+    table = np.zeros(1 + max(info.code for info in RULES.values()), dtype=np.bool_)
+    for info in RULES.values():
+        table[info.code] = getattr(info, attribute)
+    table.setflags(write=False)
+    return table
+
+
+# For the compiled kernels, which know a rule by its code: ``LONE_VOTE_DECIDES[rule]``,
+# ``NEEDS_PROBABILITIES[rule]``. numba freezes a global array into the kernels that read
+# it, and its on-disk cache only notices edits to the kernel's own file: after changing
+# this table, clear the ``__pycache__`` of the modules whose kernels read these arrays.
+LONE_VOTE_DECIDES = _by_code("lone_vote_decides")
+NEEDS_PROBABILITIES = _by_code("needs_probabilities")
 
 
 def resolve_rule(name: str) -> str:
@@ -78,7 +143,7 @@ def aggregate_scores(
     votes=None,
     seed: int = 0,
 ) -> tuple[int, np.ndarray]:
-    """Aggregate the outputs of ``m`` learners over ``n`` actions; return ``(winner, scores)``.
+    """Aggregate the outputs of ``m`` learners over ``n`` actions (§3.4.1); return ``(winner, scores)``.
 
     ``values`` and ``probs`` are ``(m, n)`` arrays; give at least one. When only
     probabilities are given they also serve as the values that rank the

@@ -9,7 +9,9 @@ on the scores (§3.4.4: "make a decision based on the aggregation algorithms
 such as WMV and an exploration strategy").
 
 An unweighted rule (MV, BC, ...) is its weighted form with all weights 1, so
-one kernel serves both.
+one kernel serves both. The integer codes below are the kernels' names for
+the rules; the rules' names and properties are in
+:mod:`amrls.aggregation.registry`.
 """
 
 from __future__ import annotations
