@@ -13,6 +13,9 @@ drawn uniformly among the maximisers.
   it has no parameter. Applied to the scores of a probability rule (``wap``,
   ``ap``) it samples from the ensemble's averaged probability vector — for one
   learner, from that learner's own stochastic policy (Barto et al.'s ASE).
+
+:data:`EXPLORATION_RULES` and :data:`SCHEDULES` name the rules and schedules
+and say what their parameters are; the kernels know them by integer code.
 """
 
 from __future__ import annotations
@@ -29,13 +32,62 @@ EPSILON_GREEDY = 0
 BOLTZMANN = 1
 SEMI_UNIFORM = 2
 PROPORTIONAL = 3
-EXPLORATION_KINDS = {"epsilon_greedy": EPSILON_GREEDY, "boltzmann": BOLTZMANN, "semi_uniform": SEMI_UNIFORM,
-                     "proportional": PROPORTIONAL}
+
+
+@dataclass(frozen=True)
+class ExplorationInfo:
+    """One exploration rule: its kernel code, what its parameter is, and how the parameter is bounded.
+
+    ``parameter`` names what ``ExplorationSpec.start``/``end`` set ("" when the
+    rule has none); ``temperature`` marks Boltzmann's T, which must stay > 0
+    and has no upper bound (the other rules' parameters, and the unused ones of
+    ``proportional``, lie in [0, 1]); ``grows`` marks a parameter that a
+    decaying schedule raises (P_best: exploitation grows); ``learner_policy``
+    whether the rule can be a learner's own policy over its values (the
+    probability vector of type 3, §3.4.1).
+    """
+
+    code: int
+    parameter: str
+    description: str
+    temperature: bool = False
+    grows: bool = False
+    learner_policy: bool = True
+
+
+EXPLORATION_RULES: dict[str, ExplorationInfo] = {
+    "epsilon_greedy": ExplorationInfo(EPSILON_GREEDY, "ε", "ε-greedy: a uniform action with probability ε, §2.1.6"),
+    "boltzmann": ExplorationInfo(BOLTZMANN, "temperature", "Boltzmann: P(a) ∝ exp(Q(a)/T), Eq. (2.5)",
+                                 temperature=True),
+    "semi_uniform": ExplorationInfo(SEMI_UNIFORM, "P_best", "semi-uniform: P_best more on the greedy action, Eq. (2.6)",
+                                    grows=True),
+    "proportional": ExplorationInfo(PROPORTIONAL, "", "P(a) ∝ max(score, 0): samples a probability rule's "
+                                    "aggregated vector (no parameter)", learner_policy=False),
+}
+EXPLORATION_KINDS = {name: info.code for name, info in EXPLORATION_RULES.items()}  # name -> kernel code
 
 CONSTANT = 0
 EXPONENTIAL = 1
 LINEAR = 2
-SCHEDULE_KINDS = {"constant": CONSTANT, "exponential": EXPONENTIAL, "linear": LINEAR}
+
+
+@dataclass(frozen=True)
+class ScheduleInfo:
+    """One decay schedule of the exploration parameter: its code, its formula, whether it changes the
+    parameter at all, and the largest ``rate`` it accepts."""
+
+    code: int
+    formula: str
+    decays: bool = True
+    max_rate: float = math.inf
+
+
+SCHEDULES: dict[str, ScheduleInfo] = {
+    "constant": ScheduleInfo(CONSTANT, "start", decays=False),
+    "exponential": ScheduleInfo(EXPONENTIAL, "max(end, start·rate^episode)", max_rate=1.0),
+    "linear": ScheduleInfo(LINEAR, "max(end, start − rate·episode)"),
+}
+SCHEDULE_KINDS = {name: info.code for name, info in SCHEDULES.items()}  # name -> kernel code
 
 # Scores within this distance of the maximum count as tied. Q-values built from
 # the same updates in a different order can differ in the last bits; such
@@ -166,9 +218,10 @@ class ExplorationSpec:
     Attributes
     ----------
     kind:
-        ``"epsilon_greedy"``, ``"boltzmann"`` (Eq. 2.5), ``"semi_uniform"`` (Eq. 2.6)
-        or ``"proportional"`` (P(a) ∝ score, no parameter: with a probability
-        rule, sample from the aggregated probability vector).
+        A name in :data:`EXPLORATION_RULES`: ``"epsilon_greedy"``, ``"boltzmann"``
+        (Eq. 2.5), ``"semi_uniform"`` (Eq. 2.6) or ``"proportional"`` (P(a) ∝
+        score, no parameter: with a probability rule, sample from the
+        aggregated probability vector).
     start:
         ε, the temperature T, or P_best at the first episode.
     end:
@@ -177,7 +230,7 @@ class ExplorationSpec:
     rate:
         Per-episode factor (exponential) or decrement (linear).
     schedule:
-        ``"constant"``, ``"exponential"`` or ``"linear"``.
+        A name in :data:`SCHEDULES`: ``"constant"``, ``"exponential"`` or ``"linear"``.
     """
 
     kind: str = "epsilon_greedy"
@@ -187,28 +240,29 @@ class ExplorationSpec:
     schedule: str = "constant"
 
     def __post_init__(self) -> None:
-        if self.kind not in EXPLORATION_KINDS:
-            raise ValueError(f"unknown exploration {self.kind!r}; choose one of {', '.join(EXPLORATION_KINDS)}")
-        if self.schedule not in SCHEDULE_KINDS:
-            raise ValueError(f"unknown schedule {self.schedule!r}; choose one of {', '.join(SCHEDULE_KINDS)}")
+        if self.kind not in EXPLORATION_RULES:
+            raise ValueError(f"unknown exploration {self.kind!r}; choose one of {', '.join(EXPLORATION_RULES)}")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"unknown schedule {self.schedule!r}; choose one of {', '.join(SCHEDULES)}")
         for name in ("start", "end", "rate"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"exploration {name} must be a finite number ≥ 0, got {value!r}")
-        if self.kind == "boltzmann" and (self.start <= 0 or (self.schedule != "constant" and self.end <= 0)):
-            raise ValueError("a Boltzmann temperature must stay > 0: give start > 0 and end > 0")
-        if self.kind != "boltzmann" and max(self.start, self.end) > 1:
+        rule, schedule = EXPLORATION_RULES[self.kind], SCHEDULES[self.schedule]
+        if rule.temperature and (self.start <= 0 or (schedule.decays and self.end <= 0)):
+            raise ValueError(f"a {self.kind} {rule.parameter} must stay > 0: give start > 0 and end > 0")
+        if not rule.temperature and max(self.start, self.end) > 1:
             raise ValueError(f"{self.kind} parameters are probabilities: start and end must lie in [0, 1]")
-        if self.schedule != "constant":
+        if schedule.decays:
             # ε and T decay towards ``end``; P_best grows towards it.
-            if self.kind == "semi_uniform" and self.end < self.start:
-                raise ValueError(f"a decaying semi-uniform schedule raises P_best from start to end: "
+            if rule.grows and self.end < self.start:
+                raise ValueError(f"a decaying {self.kind} schedule raises {rule.parameter} from start to end: "
                                  f"give end ≥ start (got start={self.start}, end={self.end})")
-            if self.kind != "semi_uniform" and self.end > self.start:
+            if not rule.grows and self.end > self.start:
                 raise ValueError(f"a decaying {self.kind} schedule lowers its parameter from start to end: "
                                  f"give end ≤ start (got start={self.start}, end={self.end})")
-        if self.schedule == "exponential" and self.rate > 1:
-            raise ValueError("an exponential schedule needs 0 ≤ rate ≤ 1")
+        if self.rate > schedule.max_rate:
+            raise ValueError(f"an {self.schedule} schedule needs 0 ≤ rate ≤ {schedule.max_rate:g}")
 
     def as_array(self) -> np.ndarray:
         """``[kind, schedule, start, end, rate]`` as float64, the form the compiled loops take."""

@@ -35,12 +35,30 @@ ACCUMULATIVE = 1
 HILL_CLIMBER = 2
 PERFORMANCE = 3
 STAGED = 4
-WEIGHT_METHODS = {
-    "fixed": FIXED,
-    "accumulative": ACCUMULATIVE,
-    "hill_climber": HILL_CLIMBER,
-    "performance": PERFORMANCE,
-    "staged": STAGED,
+
+
+@dataclass(frozen=True)
+class WeightMethodInfo:
+    """One weight method: its kernel code, a one-line meaning, the :class:`WeightSpec` settings it reads,
+    and whether a lone learner's weight can never fall below where it started (so that a lone voter
+    with a positive initial weight keeps deciding a weighted vote)."""
+
+    code: int
+    description: str
+    params: tuple[str, ...]
+    lone_weight_never_falls: bool
+
+
+WEIGHT_METHODS: dict[str, WeightMethodInfo] = {
+    "fixed": WeightMethodInfo(FIXED, "the initial weights, never changed", ("initial",), True),
+    "accumulative": WeightMethodInfo(ACCUMULATIVE, "w_i += 1 when learner i is selected, §3.4.2", ("initial",), True),
+    # With one learner the penalty δ/(m − 1) is 0: its weight only grows.
+    "hill_climber": WeightMethodInfo(HILL_CLIMBER, "w_i += δ when selected, −= δ/(m − 1) otherwise, §3.4.2",
+                                     ("delta", "initial"), True),
+    "performance": WeightMethodInfo(PERFORMANCE, "per-episode credit from the return to the learners that agreed, "
+                                    "§3.4.2", ("eta", "baseline_rate", "min_weight", "initial"), False),
+    "staged": WeightMethodInfo(STAGED, "weights set by episode from a table of stages, §5.1.2", ("initial", "stages"),
+                               False),
 }
 
 # Columns of the weight parameter array.
@@ -122,7 +140,8 @@ class WeightSpec:
     Attributes
     ----------
     method:
-        ``fixed``, ``accumulative``, ``hill_climber``, ``performance`` or ``staged``.
+        A name in :data:`WEIGHT_METHODS`: ``fixed``, ``accumulative``,
+        ``hill_climber``, ``performance`` or ``staged``.
     delta:
         The hill climber's step δ, 0 < δ < 1.
     eta:
@@ -170,4 +189,4 @@ class WeightSpec:
                 raise ValueError(f"every weight stage needs {m} finite weights ≥ 0, got {tuple(w)!r}")
             stage_weights[k] = w
         params = np.array([self.delta, self.eta, self.baseline_rate, self.min_weight])
-        return WEIGHT_METHODS[self.method], params, initial, starts, stage_weights
+        return WEIGHT_METHODS[self.method].code, params, initial, starts, stage_weights
