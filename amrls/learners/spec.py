@@ -1,4 +1,12 @@
-"""The learners of §3.3 as configuration: a name, its step sizes and its traces."""
+"""The learners of §3.3 as configuration: an algorithm, its step sizes and its traces.
+
+:data:`ALGORITHMS` is the one table of the learning algorithms: each entry
+gives the kernel, a short label, a one-line meaning citing the dissertation,
+the :class:`LearnerSpec` settings the algorithm reads, the policy that makes
+its probability vector by default, and its constraints (the range of α, the
+trace kinds, a fixed number of actions). :class:`LearnerSpec`, the command
+line's help and its error messages read it from there.
+"""
 
 from __future__ import annotations
 
@@ -8,39 +16,85 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from amrls.learners import kernels as k
-from amrls.exploration.rules import EXPLORATION_KINDS
+from amrls.exploration.rules import EXPLORATION_KINDS, EXPLORATION_RULES
 
-# name -> (kernel, whether λ may be > 0, description)
-ALGORITHMS: dict[str, tuple[int, bool, str]] = {
-    "q": (k.Q_LEARNING, False, "Q-learning, Eq. (3.2)"),
-    "sarsa": (k.SARSA, False, "SARSA, Eq. (3.1)"),
-    "q_lambda": (k.Q_LEARNING, True, "Watkins Q(λ), Eqs. (3.5)–(3.6)"),
-    "sarsa_lambda": (k.SARSA, True, "SARSA(λ), Eqs. (3.3)–(3.4)"),
-    "ac_lambda": (k.ACTOR_CRITIC, True, "actor–critic AC(λ), §3.3"),
-    "r_learning": (k.R_LEARNING, True, "R-learning, Eqs. (3.7)–(3.8)"),
-    "barto_ac": (k.BARTO_AC, True, "AC(λ) in the style of Barto et al.'s adaptive critic (ASE/ACE), two actions"),
-}
-ALGORITHM_ALIASES = {
-    "qlearning": "q",
-    "q_learning": "q",
-    "qlambda": "q_lambda",
-    "q(λ)": "q_lambda",
-    "q(lambda)": "q_lambda",
-    "sarsalambda": "sarsa_lambda",
-    "sarsa(λ)": "sarsa_lambda",
-    "sarsa(lambda)": "sarsa_lambda",
-    "ac": "ac_lambda",
-    "actor_critic": "ac_lambda",
-    "ac(λ)": "ac_lambda",
-    "ac(lambda)": "ac_lambda",
-    "r": "r_learning",
-    "rlearning": "r_learning",
-    "barto": "barto_ac",
-    "ase_ace": "barto_ac",
-    "ase/ace": "barto_ac",
-}
-TRACES = {"accumulating": k.ACCUMULATING, "replacing": k.REPLACING}
+TRACES = {"accumulating": k.ACCUMULATING, "replacing": k.REPLACING}  # Eqs. (2.3) and (2.4)
+_TRACE_VERBS = {"accumulating": "accumulates", "replacing": "replaces"}
 USE_AGENT_POLICY = -1
+
+# The settings every algorithm reads, and those of the λ algorithms (the trace decay and the list of traces).
+_ANY = ("alpha", "policy", "policy_param")
+_TRACES = ("lam", "traces", "trace_cutoff")
+
+
+@dataclass(frozen=True)
+class AlgorithmInfo:
+    """One learning algorithm of §3.3.
+
+    Attributes
+    ----------
+    code:
+        Its kernel code in :mod:`amrls.learners.kernels`.
+    label:
+        A short human name; a trailing ``(λ)`` becomes the learner's λ (``SARSA(λ=0.5)``).
+    description:
+        One line: the algorithm and where the dissertation defines it.
+    params:
+        The :class:`LearnerSpec` settings the algorithm reads (the others are ignored).
+    default_policy:
+        ``(exploration rule, parameter)`` that turns its values into its
+        probability vector (type 3 of §3.4.1) when the learner sets no policy;
+        ``None``: the agent's own exploration rule at its current parameter.
+    alpha_max:
+        The largest step size α it accepts.
+    traces:
+        The trace kinds it accepts.
+    n_actions:
+        The number of actions it needs, or ``None`` for any.
+    aliases:
+        Other names it is known by (besides ``_``/``-``/space and case variants).
+    """
+
+    code: int
+    label: str
+    description: str
+    params: tuple[str, ...]
+    default_policy: tuple[str, float] | None = None
+    alpha_max: float = 1.0
+    traces: tuple[str, ...] = tuple(TRACES)
+    n_actions: int | None = None
+    aliases: tuple[str, ...] = ()
+
+    @property
+    def has_lambda(self) -> bool:
+        """Whether λ may be > 0 (the one-step algorithms are the λ = 0 cases of the same kernels)."""
+        return "lam" in self.params
+
+
+ALGORITHMS: dict[str, AlgorithmInfo] = {
+    "q": AlgorithmInfo(k.Q_LEARNING, "Q", "Q-learning, Eq. (3.2)", _ANY + ("gamma",),
+                       aliases=("qlearning", "q_learning")),
+    "sarsa": AlgorithmInfo(k.SARSA, "SARSA", "SARSA, Eq. (3.1)", _ANY + ("gamma",)),
+    "q_lambda": AlgorithmInfo(k.Q_LEARNING, "Q(λ)", "Watkins Q(λ), Eqs. (3.5)–(3.6)", _ANY + ("gamma",) + _TRACES,
+                              aliases=("qlambda", "q(λ)", "q(lambda)")),
+    "sarsa_lambda": AlgorithmInfo(k.SARSA, "SARSA(λ)", "SARSA(λ), Eqs. (3.3)–(3.4)", _ANY + ("gamma",) + _TRACES,
+                                  aliases=("sarsalambda", "sarsa(λ)", "sarsa(lambda)")),
+    # The actor's preferences give its probabilities as a Gibbs softmax (temperature 1).
+    "ac_lambda": AlgorithmInfo(k.ACTOR_CRITIC, "AC(λ)", "actor–critic AC(λ), §3.3 (β: the critic's step size)",
+                               _ANY + ("beta", "gamma") + _TRACES, default_policy=("boltzmann", 1.0),
+                               aliases=("ac", "actor_critic", "ac(λ)", "ac(lambda)")),
+    # Undiscounted (Eq. 3.8): γ is not read; β is the step size of the average reward ρ.
+    "r_learning": AlgorithmInfo(k.R_LEARNING, "R", "R-learning, Eqs. (3.7)–(3.8) (β: the step size of ρ)",
+                                _ANY + ("beta",) + _TRACES, aliases=("r", "rlearning")),
+    # Barto, Sutton & Anderson's ASE/ACE: its actor traces are scaled by (1 − λ)/2, so α is unbounded
+    # (they use 1000); it accumulates its traces; its values (0, w) are for left and right only.
+    "barto_ac": AlgorithmInfo(k.BARTO_AC, "Barto-AC(λ)",
+                              "AC(λ) in the style of Barto et al.'s adaptive critic (ASE/ACE), two actions",
+                              _ANY + ("beta", "gamma", "lam", "lam_critic", "trace_cutoff"),
+                              default_policy=("boltzmann", 1.0), alpha_max=math.inf, traces=("accumulating",),
+                              n_actions=k.BARTO_N_ACTIONS, aliases=("barto", "ase_ace", "ase/ace")),
+}
+ALGORITHM_ALIASES = {alias: name for name, info in ALGORITHMS.items() for alias in info.aliases}
 
 
 def resolve_algorithm(name: str) -> str:
@@ -52,6 +106,20 @@ def resolve_algorithm(name: str) -> str:
     return key
 
 
+def check_settings(algorithm: str, given) -> None:
+    """Refuse settings that ``algorithm`` does not read (``ValueError`` naming those it does).
+
+    :class:`LearnerSpec` itself ignores them (an experiment may give every
+    learner the same β); the command line, where a typed setting that changes
+    nothing is a mistake, checks them here.
+    """
+    algorithm = resolve_algorithm(algorithm)
+    unread = [key for key in given if key != "algorithm" and key not in ALGORITHMS[algorithm].params]
+    if unread:
+        raise ValueError(f"{algorithm} does not use {', '.join(unread)}; "
+                         f"it takes {', '.join(ALGORITHMS[algorithm].params)}")
+
+
 @dataclass(frozen=True)
 class LearnerSpec:
     """One TD learner of §3.3.
@@ -59,7 +127,8 @@ class LearnerSpec:
     Attributes
     ----------
     algorithm:
-        ``q``, ``sarsa``, ``q_lambda``, ``sarsa_lambda``, ``ac_lambda``, ``r_learning`` or ``barto_ac``.
+        A name in :data:`ALGORITHMS` (or one of its aliases): ``q``, ``sarsa``,
+        ``q_lambda``, ``sarsa_lambda``, ``ac_lambda``, ``r_learning`` or ``barto_ac``.
     alpha:
         Step size α of the Q-values; for ``ac_lambda`` and ``barto_ac`` the actor's
         step size. It lies in [0, 1], except for ``barto_ac``, whose actor traces are
@@ -79,10 +148,12 @@ class LearnerSpec:
         How the learner turns its values into the probability vector of the
         third information type (§3.4.1): an exploration rule and its ε, T or
         P_best. ``None`` means the agent's own exploration rule and current
-        parameter — except for ``ac_lambda`` and ``barto_ac``, whose actors are
-        Gibbs softmaxes of their preferences (temperature 1) unless told otherwise.
+        parameter — except for the algorithms with a ``default_policy`` in
+        :data:`ALGORITHMS` (``ac_lambda`` and ``barto_ac``, whose actors are
+        Gibbs softmaxes of their preferences, temperature 1).
     trace_cutoff:
-        Traces below this are dropped; it bounds the live list (DESIGN.md).
+        Traces below this are dropped, which bounds the list of live traces
+        (``amrls.learners.kernels``).
         (``barto_ac``'s actor traces are signed: those with ``|e|`` below it.)
     lam_critic:
         ``barto_ac`` only: the critic's trace decay λ_v (Barto et al.: 0.8);
@@ -110,28 +181,30 @@ class LearnerSpec:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "algorithm", resolve_algorithm(self.algorithm))
-        _, has_lambda, _ = ALGORITHMS[self.algorithm]
-        barto = self.algorithm == "barto_ac"
-        checks = [("alpha", 0, math.inf if barto else 1), ("gamma", 0, 1), ("lam", 0, 1), ("beta", 0, 1)]
+        info = ALGORITHMS[self.algorithm]
+        checks = [("alpha", 0, info.alpha_max), ("gamma", 0, 1), ("lam", 0, 1), ("beta", 0, 1)]
         if self.lam_critic is not None:
-            if not barto:
-                raise ValueError(f"{self.algorithm}: lam_critic (a separate critic λ) belongs to barto_ac only")
+            if "lam_critic" not in info.params:
+                owners = [name for name, other in ALGORITHMS.items() if "lam_critic" in other.params]
+                raise ValueError(f"{self.algorithm}: lam_critic (a separate critic λ) belongs to {', '.join(owners)} only")
             checks.append(("lam_critic", 0, 1))
         for name, low, high in checks:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or not low <= value <= high:
-                raise ValueError(f"{self.algorithm}: {name} must lie in [{low}, {high}], got {value!r}")
-        if self.lam > 0 and not has_lambda:
+                raise ValueError(f"{self.algorithm}: {name} must lie in [{low:g}, {high:g}], got {value!r}")
+        if self.lam > 0 and not info.has_lambda:
             raise ValueError(f"{self.algorithm} is one-step (λ = 0); use {self.algorithm}_lambda for λ = {self.lam}")
         if self.traces not in TRACES:
-            raise ValueError(f"unknown trace kind {self.traces!r}; choose accumulating or replacing")
-        if barto and self.traces != "accumulating":
-            raise ValueError("barto_ac accumulates its traces (Barto et al.); replacing traces are not defined for it")
-        if self.policy is not None and self.policy not in EXPLORATION_KINDS:
-            raise ValueError(f"unknown learner policy {self.policy!r}; choose one of {', '.join(EXPLORATION_KINDS)}")
-        if self.policy == "proportional":
-            raise ValueError("'proportional' samples from aggregated probabilities; it is not a learner policy "
-                             "over values (choose epsilon_greedy, boltzmann or semi_uniform)")
+            raise ValueError(f"unknown trace kind {self.traces!r}; choose one of {', '.join(TRACES)}")
+        if self.traces not in info.traces:
+            raise ValueError(f"{self.algorithm} {' or '.join(_TRACE_VERBS[t] for t in info.traces)} its traces; "
+                             f"{self.traces} traces are not defined for it")
+        if self.policy is not None and self.policy not in EXPLORATION_RULES:
+            raise ValueError(f"unknown learner policy {self.policy!r}; choose one of {', '.join(EXPLORATION_RULES)}")
+        if self.policy is not None and not EXPLORATION_RULES[self.policy].learner_policy:
+            policies = [name for name, rule in EXPLORATION_RULES.items() if rule.learner_policy]
+            raise ValueError(f"{self.policy!r} samples from aggregated scores; it is not a learner policy "
+                             f"over values (choose {', '.join(policies)})")
         if self.policy_param is not None and (not math.isfinite(self.policy_param) or self.policy_param < 0):
             raise ValueError(f"policy_param must be a finite number ≥ 0, got {self.policy_param!r}")
         if not 0 < self.trace_cutoff < 1:
@@ -140,20 +213,20 @@ class LearnerSpec:
     @property
     def label(self) -> str:
         """A short human name, e.g. ``SARSA(λ=0.5)``."""
-        names = {"q": "Q", "sarsa": "SARSA", "q_lambda": "Q(λ)", "sarsa_lambda": "SARSA(λ)",
-                 "ac_lambda": "AC(λ)", "r_learning": "R", "barto_ac": "Barto-AC(λ)"}
-        base = names[self.algorithm]
+        base = ALGORITHMS[self.algorithm].label
         return f"{base[:-1]}={self.lam:g})" if base.endswith("(λ)") else base
 
     def param_rows(self) -> tuple[np.ndarray, np.ndarray]:
         """The integer and float parameter rows the kernels read (see ``kernels.I_*`` / ``P_*``)."""
+        info = ALGORITHMS[self.algorithm]
         ints = np.zeros(k.N_INT_PARAMS, dtype=np.int64)
         floats = np.zeros(k.N_FLOAT_PARAMS, dtype=np.float64)
-        ints[k.I_ALGORITHM] = ALGORITHMS[self.algorithm][0]
+        ints[k.I_ALGORITHM] = info.code
         ints[k.I_TRACE] = TRACES[self.traces]
         policy, param = self.policy, self.policy_param
-        if self.algorithm in ("ac_lambda", "barto_ac") and policy is None:
-            policy, param = "boltzmann", 1.0 if param is None else param
+        if policy is None and info.default_policy is not None:
+            policy, default_param = info.default_policy
+            param = default_param if param is None else param
         ints[k.I_POLICY] = USE_AGENT_POLICY if policy is None else EXPLORATION_KINDS[policy]
         floats[k.P_POLICY_PARAM] = USE_AGENT_POLICY if param is None else param
         floats[k.P_ALPHA] = self.alpha
