@@ -1,9 +1,10 @@
-"""Feature maps: an observation → a short list of active binary features (DESIGN.md, "one representation").
+"""Feature maps: an observation → a short list of active binary features (Eq. 2.9, §2.2.2, §3.4.9).
 
 Compiled encoders live in :mod:`amrls.features.encoders` (``tabular``,
 ``boxes_162``, ``uniform_grid``, ``tile_code``, ``hashed_tiles`` and the
 dispatcher ``encode``); :class:`FeatureMap` describes one map in Python and
-lowers it to the dispatcher's arrays. See docs/features.md.
+lowers it to the dispatcher's arrays; :data:`FEATURE_KINDS` names the kinds,
+their parameters and aliases. See docs/features.md.
 """
 
 from amrls.features.encoders import (
@@ -14,7 +15,6 @@ from amrls.features.encoders import (
     I_N_PARTITIONS,
     I_N_TILINGS,
     I_SIZE,
-    KIND_CODES,
     N_BOXES,
     N_INT_PARAMS,
     TABULAR,
@@ -27,9 +27,14 @@ from amrls.features.encoders import (
     uniform_grid,
 )
 from amrls.features.maps import (
+    FEATURE_KINDS,
+    KIND_ALIASES,
+    KIND_CODES,
     KINDS,
     MAX_FEATURES,
+    VECTOR_PARAMS,
     CompiledFeatures,
+    FeatureKind,
     FeatureMap,
     compile_feature_maps,
     feature_map_for_box,
@@ -38,6 +43,7 @@ from amrls.features.maps import (
 
 __all__ = [
     "BOXES",
+    "FEATURE_KINDS",
     "GRID",
     "HASHED_TILES",
     "I_DIM",
@@ -45,13 +51,16 @@ __all__ = [
     "I_N_TILINGS",
     "I_SIZE",
     "KINDS",
+    "KIND_ALIASES",
     "KIND_CODES",
     "MAX_FEATURES",
     "N_BOXES",
     "N_INT_PARAMS",
     "TABULAR",
     "TILES",
+    "VECTOR_PARAMS",
     "CompiledFeatures",
+    "FeatureKind",
     "FeatureMap",
     "boxes_162",
     "compile_feature_maps",

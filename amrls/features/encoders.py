@@ -1,8 +1,7 @@
 """Compiled feature encoders: an observation → a short list of active binary features.
 
-Every learner is linear over sparse binary features (DESIGN.md, "one
-representation"): ``Q(s, a) = Σ_{f ∈ active(s)} W[a, f]``, Eq. (2.9) with
-binary ``f_s(i)``. An encoder writes the indices of ``active(s)`` into the
+Every learner is linear over sparse binary features: ``Q(s, a) = Σ_{f ∈
+active(s)} W[a, f]``, Eq. (2.9) with binary ``f_s(i)`` (§2.2.2). An encoder writes the indices of ``active(s)`` into the
 caller's int64 array ``out`` and returns how many it wrote. Encoders never
 allocate (every buffer comes from the caller, ``amrls.utils.jit.kernel``).
 
@@ -41,13 +40,13 @@ import numpy as np
 
 from amrls.utils.jit import kernel
 
-# Kind codes of the dispatcher :func:`encode` (``FeatureMap.kind_code``).
+# Kind codes of the dispatcher :func:`encode` (``FeatureMap.kind_code``); the kinds' names,
+# parameters and aliases are in ``amrls.features.maps.FEATURE_KINDS``.
 TABULAR = 0
 BOXES = 1
 GRID = 2
 TILES = 3
 HASHED_TILES = 4
-KIND_CODES = {"tabular": TABULAR, "boxes": BOXES, "grid": GRID, "tiles": TILES, "hashed_tiles": HASHED_TILES}
 
 # Columns of a map's integer parameter row (``FeatureMap.param_arrays``).
 I_DIM = 0  # number of observation components the map reads
@@ -56,8 +55,8 @@ I_N_TILINGS = 2  # N_t (tiles, hashed_tiles); 1 for the one-feature maps
 I_SIZE = 3  # n_states (tabular) or table_size (hashed_tiles)
 N_INT_PARAMS = 4
 
-# Barto, Sutton & Anderson's box boundaries (REFERENCES.md), in the units of the
-# state: metres, m/s, radians, rad/s. pole.c writes the angles as truncated
+# Barto, Sutton & Anderson's (1983) box boundaries, as in Sutton & Anderson's pole.c, in
+# the units of the state: metres, m/s, radians, rad/s. pole.c writes the angles as truncated
 # literals (one_degree = 0.0174532, ...); these are the radians to double
 # precision (< 1e-6 rad away from pole.c's): the inner boundaries as
 # math.radians / numpy.radians compute them, and the failure limit exactly as
@@ -106,7 +105,7 @@ def tabular(state, n_states, out):
 def boxes_162(x, x_dot, theta, theta_dot, out):
     """Barto, Sutton & Anderson's (1983) 162 boxes = 3 × 3 × 6 × 3, as ``get_box`` of pole.c.
 
-    Boundaries (REFERENCES.md): x at ±0.8 m (failure beyond ±2.4); ẋ at ±0.5 m/s;
+    Boundaries (Barto et al. 1983): x at ±0.8 m (failure beyond ±2.4); ẋ at ±0.5 m/s;
     θ at 0, ±1°, ±6° (failure beyond ±12°); θ̇ at ±50°/s. θ and θ̇ are in radians.
     Each interval is closed below and open above, as pole.c's chain of ``<``::
 
@@ -231,8 +230,7 @@ def tile_code(obs, low, high, n_tilings, n_partitions, out):
         if obs[j] != obs[j]:
             return 0
         per_tiling *= side
-    # Tiling-outer: measured faster here (73 vs 96 ns for N_t = 10, d = 2) than a
-    # dimension-outer loop accumulating in out, unlike hashed_tiles below.
+    # Tiling-outer: each tiling's flat index is accumulated in a register and stored once.
     for t in range(n_tilings):
         offset = t / n_tilings
         flat = 0
@@ -319,8 +317,8 @@ def hashed_tiles(obs, scale, n_tilings, table_size, out):
     # hash_tile for every tiling at once, dimension-outer, the keys accumulating in out
     # (a uint64 key kept bit for bit in an int64 slot). For dimension j, one division
     # q = N_t·coord + remainder; then tiling t's coordinate (q + t·(2j+1)) // N_t
-    # follows by carrying the running remainder: no division per tiling (measured
-    # 94 vs 150 ns per call for N_t = 10, d = 2 against a loop over hash_tile).
+    # follows by carrying the running remainder: no division per tiling, where a loop
+    # over hash_tile divides once per tiling and dimension.
     for t in range(n_tilings):
         out[t] = np.int64(_mix64(_SEED ^ np.uint64(t)))
     for j in range(scale.shape[0]):

@@ -27,44 +27,58 @@ import numpy as np
 
 from amrls.features import encoders as enc
 
-KINDS = tuple(enc.KIND_CODES)
-KIND_ALIASES = {
-    "one_hot": "tabular",
-    "onehot": "tabular",
-    "table": "tabular",
-    "box": "boxes",
-    "boxes_162": "boxes",
-    "barto": "boxes",
-    "uniform_grid": "grid",
-    "tile": "tiles",
-    "tile_coding": "tiles",
-    "tilings": "tiles",
-    "hashed": "hashed_tiles",
-    "hashed_tile_coding": "hashed_tiles",
-    "tiles3": "hashed_tiles",
-    "cmac": "hashed_tiles",
+
+@dataclass(frozen=True)
+class FeatureKind:
+    """One kind of feature map: its encoder code, a one-line meaning, its parameters and other names.
+
+    ``params`` are the :class:`FeatureMap` parameters the kind needs (it takes
+    no others); ``from_space`` those of them :func:`feature_map_for_box` reads
+    from a Gymnasium observation space when they are not given, ``space_note``
+    how; ``aliases`` the other names it is known by.
+    """
+
+    code: int
+    description: str
+    params: tuple[str, ...]
+    from_space: tuple[str, ...] = ()
+    space_note: str = ""
+    aliases: tuple[str, ...] = ()
+
+
+FEATURE_KINDS: dict[str, FeatureKind] = {
+    "tabular": FeatureKind(enc.TABULAR, "one-hot: the observation is the state index", ("n_states",),
+                           ("n_states",), "n_states from a Discrete space", ("one_hot",)),
+    "boxes": FeatureKind(enc.BOXES, "Barto, Sutton & Anderson's 162 cart-pole boxes of (x, ẋ, θ, θ̇)", (),
+                         aliases=("box", "boxes_162")),
+    "grid": FeatureKind(enc.GRID, "the cell of a uniform grid, n_partitions intervals per dimension",
+                        ("low", "high", "n_partitions"), ("low", "high"), "low, high from the space's bounds",
+                        ("uniform_grid",)),
+    "tiles": FeatureKind(enc.TILES, "tile coding: n_tilings offset grid tilings, §3.4.9",
+                         ("low", "high", "n_partitions", "n_tilings"), ("low", "high"),
+                         "low, high from the space's bounds", ("tile", "tile_coding")),
+    "hashed_tiles": FeatureKind(enc.HASHED_TILES, "tiles3-style tilings hashed into table_size entries: the CMAC of "
+                                "§2.2.3", ("scale", "n_tilings", "table_size"), ("scale",),
+                                "or n_partitions for scale = n_partitions/(high − low) over the space's bounds",
+                                ("hashed", "cmac")),
 }
+KINDS = tuple(FEATURE_KINDS)
+KIND_CODES = {name: kind.code for name, kind in FEATURE_KINDS.items()}  # name -> encoder code
+KIND_ALIASES = {alias: name for name, kind in FEATURE_KINDS.items() for alias in kind.aliases}
+# The parameters that are lists of numbers, one per observation component.
+VECTOR_PARAMS = ("low", "high", "scale")
 # Learners keep traces and their position map as int32 (amrls.ensemble.allocate_state).
 MAX_FEATURES = 2**31 - 1
 CARTPOLE_DIM = 4
 
-# Which optional parameters each kind takes, and which of them it needs.
-_PARAMS = {
-    "tabular": ({"n_states"}, {"n_states"}),
-    "boxes": (set(), set()),
-    "grid": ({"low", "high", "n_partitions"}, {"low", "high", "n_partitions"}),
-    "tiles": ({"low", "high", "n_partitions", "n_tilings"}, {"low", "high", "n_partitions", "n_tilings"}),
-    "hashed_tiles": ({"scale", "n_tilings", "table_size"}, {"scale", "n_tilings", "table_size"}),
-}
-
 
 def resolve_kind(kind: str) -> str:
-    """Canonical name of a feature map kind (``tabular``, ``boxes``, ``grid``, ``tiles``, ``hashed_tiles``)."""
+    """Canonical name of a feature map kind: a name in :data:`FEATURE_KINDS` or one of its aliases."""
     if not isinstance(kind, str):
-        raise ValueError(f"feature map kind must be a name, got {kind!r}")
+        raise ValueError(f"feature map kind must be a name, got {kind!r}; choose one of {', '.join(KINDS)}")
     key = kind.strip().lower().replace("-", "_").replace(" ", "_")
     key = KIND_ALIASES.get(key, key)
-    if key not in enc.KIND_CODES:
+    if key not in FEATURE_KINDS:
         raise ValueError(f"unknown feature map kind {kind!r}; choose one of {', '.join(KINDS)}")
     return key
 
@@ -99,15 +113,16 @@ def _vector(name: str, value) -> tuple[float, ...]:
 
 @dataclass(frozen=True)
 class FeatureMap:
-    """How an observation becomes active binary features (DESIGN.md, "one representation").
+    """How an observation becomes active binary features: ``Q(s, a) = Σ_{f ∈ active(s)} W[a, f]`` (Eq. 2.9).
 
     Attributes
     ----------
     kind:
-        ``tabular`` (one-hot of a state index), ``boxes`` (Barto's 162 cart-pole
-        boxes), ``grid`` (uniform grid), ``tiles`` (tile coding, §3.4.9) or
-        ``hashed_tiles`` (tiles3-style hashed tilings: the CMAC of §2.2.3).
-        Aliases such as ``one_hot``, ``tile_coding``, ``cmac`` are accepted.
+        A name in :data:`FEATURE_KINDS`: ``tabular`` (one-hot of a state
+        index), ``boxes`` (Barto's 162 cart-pole boxes), ``grid`` (uniform
+        grid), ``tiles`` (tile coding, §3.4.9) or ``hashed_tiles`` (tiles3-style
+        hashed tilings: the CMAC of §2.2.3), or one of their aliases
+        (``tile``, ``cmac``, ...; ``FeatureKind.aliases``).
     n_states:
         tabular: the number of states (observations are indices ``0 .. n_states−1``).
     low, high:
@@ -124,7 +139,7 @@ class FeatureMap:
         hashed_tiles: the size ``m`` of the physical memory the tiles are
         hashed into (≤ 2^31 − 1).
 
-    Parameters a kind does not use must be left at ``None``.
+    Parameters a kind does not use (``FeatureKind.params``) must be left at ``None``.
     """
 
     kind: str
@@ -139,22 +154,22 @@ class FeatureMap:
     def __post_init__(self) -> None:
         kind = resolve_kind(self.kind)
         object.__setattr__(self, "kind", kind)
-        allowed, required = _PARAMS[kind]
+        params = FEATURE_KINDS[kind].params
         given = {f.name for f in fields(self) if f.name != "kind" and getattr(self, f.name) is not None}
-        extra = given - allowed
+        extra = given - set(params)
         if extra:
             hint = ""
             if kind == "grid" and "n_tilings" in extra:
                 hint = " (a grid is one tiling: use kind='tiles' for several)"
-            takes = ", ".join(sorted(allowed)) or "no parameters"
+            takes = ", ".join(sorted(params)) or "no parameters"
             raise ValueError(f"a {kind} feature map does not take {', '.join(sorted(extra))}{hint}; it takes {takes}")
-        missing = required - given
+        missing = set(params) - given
         if missing:
             raise ValueError(f"a {kind} feature map needs {', '.join(sorted(missing))}")
 
-        if kind == "tabular":
+        if "n_states" in params:
             object.__setattr__(self, "n_states", _positive_int("n_states", self.n_states, MAX_FEATURES))
-        if kind in ("grid", "tiles"):
+        if "low" in params:
             low, high = _vector("low", self.low), _vector("high", self.high)
             if len(low) != len(high):
                 raise ValueError(f"low has {len(low)} components but high has {len(high)}")
@@ -164,18 +179,20 @@ class FeatureMap:
                 raise ValueError(f"need low < high in every dimension; dimension {j} has low={low[j]} ≥ high={high[j]}")
             object.__setattr__(self, "low", low)
             object.__setattr__(self, "high", high)
+        if "n_partitions" in params:
             object.__setattr__(self, "n_partitions", _positive_int("n_partitions", self.n_partitions))
-        if kind in ("tiles", "hashed_tiles"):
+        if "n_tilings" in params:
             object.__setattr__(self, "n_tilings", _positive_int("n_tilings", self.n_tilings))
-        if kind == "hashed_tiles":
+        if "scale" in params:
             scale = _vector("scale", self.scale)
             if any(s <= 0 for s in scale):
                 raise ValueError(f"scale (tiles per unit) must be > 0 in every dimension, got {list(scale)}")
             object.__setattr__(self, "scale", scale)
+        if "table_size" in params:
             object.__setattr__(
                 self, "table_size", _positive_int("table_size", self.table_size, enc.MAX_TABLE_SIZE)
             )
-        if kind in ("grid", "tiles") and self.n_features > MAX_FEATURES:
+        if "n_partitions" in params and self.n_features > MAX_FEATURES:  # N_p^d grows fast; a hash has table_size
             raise ValueError(
                 f"this {kind} map has {self.n_features} features, more than the {MAX_FEATURES} a learner can index "
                 f"(int32 traces); use fewer partitions or kind='hashed_tiles' with a table_size"
@@ -185,7 +202,7 @@ class FeatureMap:
     @property
     def kind_code(self) -> int:
         """The integer code of :func:`amrls.features.encoders.encode` (``TABULAR`` … ``HASHED_TILES``)."""
-        return enc.KIND_CODES[self.kind]
+        return FEATURE_KINDS[self.kind].code
 
     @property
     def dim(self) -> int:
@@ -216,7 +233,7 @@ class FeatureMap:
     @property
     def n_active(self) -> int:
         """The most features one observation activates: 1, or ``n_tilings`` for tilings."""
-        return self.n_tilings if self.kind in ("tiles", "hashed_tiles") else 1
+        return self.n_tilings if "n_tilings" in FEATURE_KINDS[self.kind].params else 1
 
     @property
     def label(self) -> str:
@@ -449,14 +466,15 @@ def feature_map_for_box(space, kind: str, **params) -> FeatureMap:
         if bound.shape != (d,):
             raise ValueError(f"{name} has {bound.size} components but the observation space has {d}")
     unbounded = [j for j in range(d) if not (math.isfinite(low[j]) and math.isfinite(high[j]))]
-    needs_bounds = kind in ("grid", "tiles") or (kind == "hashed_tiles" and "scale" not in params)
+    info = FEATURE_KINDS[kind]
+    needs_bounds = "low" in info.params or ("scale" in info.from_space and "scale" not in params)
     if unbounded and needs_bounds:
         listing = ", ".join(f"{j} [{space_low[j]}, {space_high[j]}]" for j in unbounded)
         raise ValueError(
             f"the observation space is unbounded in dimension(s) {listing}; a {kind} map needs a finite box: "
             f"pass low=[...] and high=[...] (all {d} components) explicitly"
         )
-    if kind == "hashed_tiles":
+    if "scale" in info.params:
         n_partitions = params.pop("n_partitions", None)
         if "scale" not in params:
             if n_partitions is None:
