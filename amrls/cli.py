@@ -14,6 +14,13 @@ from pathlib import Path
 
 import click
 
+from amrls.aggregation.registry import RULES
+from amrls.ensemble import EnsembleSpec
+from amrls.exploration.rules import EXPLORATION_RULES, SCHEDULES, ExplorationSpec
+from amrls.features.maps import FEATURE_KINDS, VECTOR_PARAMS
+from amrls.learners.spec import ALGORITHMS
+from amrls.weights.online import WEIGHT_METHODS, WeightSpec
+
 EXIT_USAGE = 2
 
 
@@ -51,16 +58,17 @@ def _number(value: str):
     return value
 
 
-LIST_SETTINGS = ("low", "high", "scale")
-
-
 def _features_from_options(config_features, features, env):
-    """A feature map from ``--features KIND[:k=v,...]`` (lists as ``low=-1.2/-0.07``) or the config's table."""
-    from amrls.features.maps import FeatureMap, feature_map_for_box
+    """A feature map from ``--features KIND[:k=v,...]`` (lists as ``low=-1.2/-0.07``) or the config's table.
+
+    A kind whose box can come from the observation space (``FeatureKind.from_space``)
+    takes it from there unless the box is given.
+    """
+    from amrls.features.maps import FeatureMap, feature_map_for_box, resolve_kind
 
     if features:
         kind, settings = _parse_settings(features, "features")
-        for key in LIST_SETTINGS:
+        for key in VECTOR_PARAMS:
             if key in settings:
                 try:
                     settings[key] = [float(v) for v in str(settings[key]).split("/")]
@@ -68,19 +76,30 @@ def _features_from_options(config_features, features, env):
                     _fail(f"features {key} must be numbers separated by '/', got {settings[key]!r}")
     elif config_features is not None:
         if not isinstance(config_features, dict) or "kind" not in config_features:
-            _fail("the config's [features] table needs a kind")
+            _fail(f"the config's [features] table needs a kind: one of {', '.join(FEATURE_KINDS)}")
         settings = dict(config_features)
         kind = settings.pop("kind")
     else:
         return None
-    if kind in ("tiles", "grid", "hashed_tiles", "tile_coding", "cmac") and not {"low", "high", "scale"} & set(settings):
+    kind = resolve_kind(kind)
+    from_space = FEATURE_KINDS[kind].from_space
+    if from_space and not set(from_space) & set(settings):
         return feature_map_for_box(env.observation_space, kind, **settings)
     return FeatureMap.from_dict({"kind": kind, **settings})
 
 
-def _spec_from_options(config, learners, rule, weights, exploration):
-    from amrls.ensemble import EnsembleSpec
+def _refuse_unread(what: str, name: str, given, reads) -> None:
+    """One error line for settings that ``name`` (a learner algorithm or weight method) does not read.
 
+    The specs ignore such settings; typed on the command line they are a mistake (``sarsa:beta=0.5``
+    changes nothing), so the line names what ``name`` does read.
+    """
+    unread = [key for key in given if key not in reads]
+    if unread:
+        _fail(f"{what} {name} does not use {', '.join(unread)}; it takes {', '.join(reads) or 'no settings'}")
+
+
+def _spec_from_options(config, learners, rule, weights, exploration):
     data: dict = {}
     if config:
         try:
@@ -108,7 +127,7 @@ def _spec_from_options(config, learners, rule, weights, exploration):
     if "learners" not in data:
         _fail("describe the ensemble: give --learner (repeatable) or --config FILE.toml")
     try:
-        return EnsembleSpec.from_dict(data), config_features
+        spec = EnsembleSpec.from_dict(data)
     except (TypeError, AttributeError, KeyError) as exc:
         # A value of the wrong type (e.g. ``initial=1`` where a list is needed, ``rule = 3``).
         hint = ""
@@ -117,6 +136,12 @@ def _spec_from_options(config, learners, rule, weights, exploration):
                                            for k in ("initial", "stages")):
             hint = "; weights initial and stages are lists (give them in a --config TOML file)"
         _fail(f"invalid ensemble description{f' in {config}' if config else ''}: {exc}{hint}")
+    for learner, entry in zip(spec.learners, data["learners"]):
+        _refuse_unread("learner", learner.algorithm, set(entry) - {"algorithm"}, ALGORITHMS[learner.algorithm].params)
+    given_weights = dict(data.get("weights", {}))
+    given_weights.pop("method", None)
+    _refuse_unread("weight method", spec.weights.method, given_weights, WEIGHT_METHODS[spec.weights.method].params)
+    return spec, config_features
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -167,20 +192,76 @@ def reproduce(ids, runs, seed, jobs, out):
                        f"{format_number(rec.std):<9}{paper}")
 
 
+def _default(spec_class, name):
+    return spec_class.__dataclass_fields__[name].default
+
+
+def _table(title: str, rows) -> str:
+    """A help section that click prints as it is (``\\b``): a title, then ``name  text`` rows aligned.
+
+    A row's text may hold several lines; the later ones are indented under the first.
+    """
+    rows = list(rows)
+    width = max(len(name) for name, _ in rows)
+    lines = [title]
+    for name, text in rows:
+        first, *rest = text.split("\n")
+        lines.append(f"  {name:<{width}}  {first}")
+        lines.extend(f"  {'':<{width}}  {line}" for line in rest)
+    return "\b\n" + "\n".join(lines)
+
+
+def _settings(params, note: str = "", aliases=()) -> str:
+    """The continuation line of a row: the settings an entry takes, how they default, its other names."""
+    text = f"settings: {', '.join(params)}" if params else "no settings"
+    if note:
+        text += f" ({note})"
+    if aliases:
+        text += f"; also {', '.join(aliases)}"
+    return text
+
+
+DEFAULT_RULE = _default(EnsembleSpec, "rule")
+DEFAULT_WEIGHTS = _default(WeightSpec, "method")
+DEFAULT_EXPLORATION = _default(ExplorationSpec, "kind")
+
+RULE_HELP = f"Aggregation rule: {', '.join(RULES)} (default {DEFAULT_RULE}; see the list below)."
 LEARNER_HELP = ("A learner as ALGORITHM[:key=value,...], repeatable; e.g. sarsa_lambda:lam=0.5,alpha=0.1. "
-                "Algorithms: q, sarsa, q_lambda, sarsa_lambda, ac_lambda, r_learning, barto_ac (2 actions).")
+                f"ALGORITHM: {', '.join(ALGORITHMS)} (see the list below).")
+WEIGHTS_HELP = (f"Weight method[:key=value,...]: {', '.join(WEIGHT_METHODS)} (default {DEFAULT_WEIGHTS}; "
+                "see the list below).")
+EXPLORATION_HELP = (f"Exploration rule[:key=value,...]: {', '.join(EXPLORATION_RULES)} (default "
+                    f"{DEFAULT_EXPLORATION}); settings start, end, rate, schedule ({', '.join(SCHEDULES)}).")
+FEATURES_HELP = (f"Feature map for Box observations, KIND[:key=value,...]: {', '.join(FEATURE_KINDS)} "
+                 "(see the list below); lists as low=-1.2/-0.07.")
+
+TRAIN_EPILOG = "\n\n".join([
+    _table(f"Aggregation rules (--rule, default {DEFAULT_RULE}):",
+           ((name, info.description) for name, info in RULES.items())),
+    _table("Learners (--learner ALGORITHM[:key=value,...]):",
+           ((name, info.description + (f"; {info.n_actions} actions only" if info.n_actions else "") + "\n"
+             + _settings(info.params, aliases=info.aliases)) for name, info in ALGORITHMS.items())),
+    _table(f"Weight methods (--weights METHOD[:key=value,...], default {DEFAULT_WEIGHTS}):",
+           ((name, f"{info.description}; {_settings(info.params)}") for name, info in WEIGHT_METHODS.items())),
+    _table(f"Exploration (--exploration RULE[:start=...,end=...,rate=...,schedule=...], default "
+           f"{DEFAULT_EXPLORATION}):",
+           [*((name, info.description + (f"; start, end: {info.parameter}" if info.parameter else ""))
+              for name, info in EXPLORATION_RULES.items()),
+            *((f"schedule={name}", info.formula) for name, info in SCHEDULES.items())]),
+    _table("Feature maps (--features KIND[:key=value,...]):",
+           ((name, f"{info.description}\n{_settings(info.params, info.space_note, info.aliases)}")
+            for name, info in FEATURE_KINDS.items())),
+])
 
 
-@cli.command()
+@cli.command(epilog=TRAIN_EPILOG)
 @click.option("--env", "env_id", default="amrls/Maze-v0", show_default=True, help="A Gymnasium id with discrete observations and actions.")
 @click.option("--config", type=click.Path(dir_okay=False), help="TOML file describing the ensemble (flags override it).")
 @click.option("--learner", "learners", multiple=True, help=LEARNER_HELP)
-@click.option("--rule", help="Aggregation rule: wmv, wbc, wap, qv, irv, imv, mv, pv, bc, ap, mp, ... (default wmv).")
-@click.option("--weights", help="Weight method[:settings]: accumulative, hill_climber:delta=0.1, performance:eta=0.1, fixed.")
-@click.option("--exploration", help="Exploration[:settings]: epsilon_greedy:start=0.1,rate=0.95,schedule=exponential.")
-@click.option("--features", help="Feature map for Box observations: boxes, grid:n_partitions=6, "
-              "tiles:n_partitions=9,n_tilings=10 (bounds from the space, or low=-1.2/-0.07,high=0.5/0.07), "
-              "hashed_tiles:n_partitions=8,n_tilings=8,table_size=4096.")
+@click.option("--rule", help=RULE_HELP)
+@click.option("--weights", help=WEIGHTS_HELP)
+@click.option("--exploration", help=EXPLORATION_HELP)
+@click.option("--features", help=FEATURES_HELP)
 @click.option("--episodes", type=click.IntRange(min=1), default=200, show_default=True)
 @click.option("--max-steps", type=click.IntRange(min=1), default=10_000, show_default=True, help="Step cap per episode.")
 @click.option("--seed", type=int, default=0, show_default=True)

@@ -334,3 +334,100 @@ def test_bad_feature_maps_are_one_line_errors(capsys, features, message):
     code, out, err = run(capsys, "train", "--env", "CartPole-v1", "--learner", "q", "--features", features,
                          "--episodes", "1")
     assert code == 2 and err.count("\n") == 1 and err.startswith("amrls: error:") and message in err
+
+
+# -- help and choices from the registries ---------------------------------------------------------------------
+
+def _help_rows(out: str, title: str) -> dict[str, str]:
+    """The ``name  text`` rows of one section of ``amrls train --help`` (rows start two spaces in)."""
+    section = out.split(title, 1)[1].split("\n\n", 1)[0]
+    rows = {}
+    for line in section.splitlines()[1:]:
+        if line.startswith("    ") and not line.startswith("     "):
+            name, _, text = line.strip().partition("  ")
+            rows[name] = text.strip()
+    return rows
+
+
+def test_train_help_lists_every_registered_choice(capsys):
+    from amrls.aggregation import RULES
+    from amrls.exploration import EXPLORATION_RULES
+    from amrls.features import FEATURE_KINDS
+    from amrls.learners import ALGORITHMS
+    from amrls.weights import WEIGHT_METHODS
+
+    code, out, err = run(capsys, "train", "--help")
+    assert code == 0 and err == ""
+    rules = _help_rows(out, "Aggregation rules (")
+    assert rules == {name: info.description for name, info in RULES.items()}
+    for title, registry in (("Learners (", ALGORITHMS), ("Weight methods (", WEIGHT_METHODS),
+                            ("Exploration (", EXPLORATION_RULES), ("Feature maps (", FEATURE_KINDS)):
+        rows = _help_rows(out, title)
+        assert set(registry) <= set(rows), (title, set(registry) - set(rows))
+        for name, info in registry.items():
+            assert rows[name].startswith(info.description), (title, name)
+    # The option texts name every choice too, in the registries' order.
+    flat = " ".join(out.split())
+    for registry in (RULES, ALGORITHMS, WEIGHT_METHODS, EXPLORATION_RULES, FEATURE_KINDS):
+        assert ", ".join(registry) in flat
+
+
+def test_train_help_lists_what_each_learner_and_feature_kind_takes(capsys):
+    from amrls.features import FEATURE_KINDS
+    from amrls.learners import ALGORITHMS
+
+    code, out, _ = run(capsys, "train", "--help")
+    assert code == 0
+    for name, info in {**ALGORITHMS, **FEATURE_KINDS}.items():
+        line = out.split(f"    {name}  ", 1)[1].splitlines()[1].strip()
+        assert line.startswith(f"settings: {', '.join(info.params)}" if info.params else "no settings"), (name, line)
+        for alias in info.aliases:
+            assert alias in line, (name, alias)
+
+
+MOUNTAIN_CAR = ["train", "--env", "MountainCar-v0", "--learner", "sarsa_lambda:lam=0.5,alpha=0.05,gamma=1",
+                "--episodes", "2", "--max-steps", "50"]
+
+
+@pytest.mark.parametrize("alias", ["tile", "Tile-Coding"])
+def test_a_feature_kind_alias_is_the_kind(capsys, tmp_path, alias):
+    code, out, err = run(capsys, *MOUNTAIN_CAR, "--features", "tiles:n_partitions=4,n_tilings=3")
+    assert code == 0, err
+    code, out_alias, err = run(capsys, *MOUNTAIN_CAR, "--features", f"{alias}:n_partitions=4,n_tilings=3",
+                               "--save", tmp_path / "car")
+    assert code == 0, err
+    summary = json.loads(out_alias)
+    assert summary.pop("saved")
+    assert summary == json.loads(out)  # the same map, so the same run
+    meta = json.loads((tmp_path / "car.json").read_text())
+    assert meta["features"] == {"kind": "tiles", "low": [-1.2, -0.07], "high": [0.6, 0.07], "n_partitions": 4,
+                                "n_tilings": 3}
+
+
+def test_a_config_feature_kind_alias_is_the_kind(capsys, tmp_path):
+    config = tmp_path / "car.toml"
+    config.write_text('[[learners]]\nalgorithm = "q"\n[features]\nkind = "hashed"\nn_partitions = 4\n'
+                      'n_tilings = 2\ntable_size = 64\n')
+    code, out, err = run(capsys, "train", "--env", "MountainCar-v0", "--config", config, "--episodes", 1,
+                         "--max-steps", 5, "--save", tmp_path / "car")
+    assert code == 0, err
+    assert json.loads((tmp_path / "car.json").read_text())["features"]["kind"] == "hashed_tiles"
+
+
+def test_an_unknown_feature_kind_lists_the_kinds(capsys):
+    from amrls.features import FEATURE_KINDS
+
+    line = assert_one_line_error(*run(capsys, *MOUNTAIN_CAR, "--features", "voronoi:n_tilings=3"))
+    assert "'voronoi'" in line and line.endswith(", ".join(FEATURE_KINDS))
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--learner", "sarsa:beta=0.5"], "learner sarsa does not use beta; it takes alpha, gamma, policy, policy_param"),
+    (["--learner", "r_learning:gamma=0.9"], "learner r_learning does not use gamma"),
+    (["--learner", "q_lambda:lam=0.5,lam_critic=0.5"], "lam_critic (a separate critic λ) belongs to barto_ac only"),
+    (["--learner", "q", "--weights", "accumulative:delta=0.2"], "weight method accumulative does not use delta"),
+    (["--learner", "q", "--weights", "hill_climber:eta=0.2"], "it takes delta, initial"),
+])
+def test_a_setting_the_choice_does_not_read_is_one_line(capsys, args, message):
+    line = assert_one_line_error(*run(capsys, "train", *args, "--episodes", "1"))
+    assert message in line

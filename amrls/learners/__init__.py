@@ -1,5 +1,5 @@
 """TD learners of §3.3, linear over sparse binary features."""
 
-from amrls.learners.spec import ALGORITHMS, AlgorithmInfo, LearnerSpec, check_settings, resolve_algorithm
+from amrls.learners.spec import ALGORITHMS, AlgorithmInfo, LearnerSpec, resolve_algorithm
 
-__all__ = ["ALGORITHMS", "AlgorithmInfo", "LearnerSpec", "check_settings", "resolve_algorithm"]
+__all__ = ["ALGORITHMS", "AlgorithmInfo", "LearnerSpec", "resolve_algorithm"]

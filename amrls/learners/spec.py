@@ -5,7 +5,9 @@ gives the kernel, a short label, a one-line meaning citing the dissertation,
 the :class:`LearnerSpec` settings the algorithm reads, the policy that makes
 its probability vector by default, and its constraints (the range of α, the
 trace kinds, a fixed number of actions). :class:`LearnerSpec`, the command
-line's help and its error messages read it from there.
+line's help and its error messages read it from there (the command line
+refuses a setting an algorithm does not read; :class:`LearnerSpec` ignores
+it, so that an experiment may give every learner the same β).
 """
 
 from __future__ import annotations
@@ -22,9 +24,16 @@ TRACES = {"accumulating": k.ACCUMULATING, "replacing": k.REPLACING}  # Eqs. (2.3
 _TRACE_VERBS = {"accumulating": "accumulates", "replacing": "replaces"}
 USE_AGENT_POLICY = -1
 
-# The settings every algorithm reads, and those of the λ algorithms (the trace decay and the list of traces).
-_ANY = ("alpha", "policy", "policy_param")
-_TRACES = ("lam", "traces", "trace_cutoff")
+# The settings each algorithm reads, in the order of LearnerSpec's fields.
+_SETTINGS = ("alpha", "gamma", "lam", "beta", "traces", "policy", "policy_param", "trace_cutoff", "lam_critic")
+
+
+def _reads(*settings: str, without: tuple[str, ...] = ()) -> tuple[str, ...]:
+    return tuple(name for name in _SETTINGS if name in settings and name not in without)
+
+
+_ONE_STEP = _reads("alpha", "gamma", "policy", "policy_param")
+_LAMBDA = _ONE_STEP + ("lam", "traces", "trace_cutoff")  # λ, the trace kind, where the trace list is cut
 
 
 @dataclass(frozen=True)
@@ -72,25 +81,23 @@ class AlgorithmInfo:
 
 
 ALGORITHMS: dict[str, AlgorithmInfo] = {
-    "q": AlgorithmInfo(k.Q_LEARNING, "Q", "Q-learning, Eq. (3.2)", _ANY + ("gamma",),
-                       aliases=("qlearning", "q_learning")),
-    "sarsa": AlgorithmInfo(k.SARSA, "SARSA", "SARSA, Eq. (3.1)", _ANY + ("gamma",)),
-    "q_lambda": AlgorithmInfo(k.Q_LEARNING, "Q(λ)", "Watkins Q(λ), Eqs. (3.5)–(3.6)", _ANY + ("gamma",) + _TRACES,
+    "q": AlgorithmInfo(k.Q_LEARNING, "Q", "Q-learning, Eq. (3.2)", _ONE_STEP, aliases=("qlearning", "q_learning")),
+    "sarsa": AlgorithmInfo(k.SARSA, "SARSA", "SARSA, Eq. (3.1)", _ONE_STEP),
+    "q_lambda": AlgorithmInfo(k.Q_LEARNING, "Q(λ)", "Watkins Q(λ), Eqs. (3.5)–(3.6)", _reads(*_LAMBDA),
                               aliases=("qlambda", "q(λ)", "q(lambda)")),
-    "sarsa_lambda": AlgorithmInfo(k.SARSA, "SARSA(λ)", "SARSA(λ), Eqs. (3.3)–(3.4)", _ANY + ("gamma",) + _TRACES,
+    "sarsa_lambda": AlgorithmInfo(k.SARSA, "SARSA(λ)", "SARSA(λ), Eqs. (3.3)–(3.4)", _reads(*_LAMBDA),
                                   aliases=("sarsalambda", "sarsa(λ)", "sarsa(lambda)")),
     # The actor's preferences give its probabilities as a Gibbs softmax (temperature 1).
     "ac_lambda": AlgorithmInfo(k.ACTOR_CRITIC, "AC(λ)", "actor–critic AC(λ), §3.3 (β: the critic's step size)",
-                               _ANY + ("beta", "gamma") + _TRACES, default_policy=("boltzmann", 1.0),
+                               _reads(*_LAMBDA, "beta"), default_policy=("boltzmann", 1.0),
                                aliases=("ac", "actor_critic", "ac(λ)", "ac(lambda)")),
     # Undiscounted (Eq. 3.8): γ is not read; β is the step size of the average reward ρ.
     "r_learning": AlgorithmInfo(k.R_LEARNING, "R", "R-learning, Eqs. (3.7)–(3.8) (β: the step size of ρ)",
-                                _ANY + ("beta",) + _TRACES, aliases=("r", "rlearning")),
+                                _reads(*_LAMBDA, "beta", without=("gamma",)), aliases=("r", "rlearning")),
     # Barto, Sutton & Anderson's ASE/ACE: its actor traces are scaled by (1 − λ)/2, so α is unbounded
     # (they use 1000); it accumulates its traces; its values (0, w) are for left and right only.
-    "barto_ac": AlgorithmInfo(k.BARTO_AC, "Barto-AC(λ)",
-                              "AC(λ) in the style of Barto et al.'s adaptive critic (ASE/ACE), two actions",
-                              _ANY + ("beta", "gamma", "lam", "lam_critic", "trace_cutoff"),
+    "barto_ac": AlgorithmInfo(k.BARTO_AC, "Barto-AC(λ)", "AC(λ) in the style of Barto et al.'s adaptive critic (ASE/ACE)",
+                              _reads(*_LAMBDA, "beta", "lam_critic", without=("traces",)),
                               default_policy=("boltzmann", 1.0), alpha_max=math.inf, traces=("accumulating",),
                               n_actions=k.BARTO_N_ACTIONS, aliases=("barto", "ase_ace", "ase/ace")),
 }
@@ -104,20 +111,6 @@ def resolve_algorithm(name: str) -> str:
     if key not in ALGORITHMS:
         raise ValueError(f"unknown learner {name!r}; choose one of {', '.join(ALGORITHMS)}")
     return key
-
-
-def check_settings(algorithm: str, given) -> None:
-    """Refuse settings that ``algorithm`` does not read (``ValueError`` naming those it does).
-
-    :class:`LearnerSpec` itself ignores them (an experiment may give every
-    learner the same β); the command line, where a typed setting that changes
-    nothing is a mistake, checks them here.
-    """
-    algorithm = resolve_algorithm(algorithm)
-    unread = [key for key in given if key != "algorithm" and key not in ALGORITHMS[algorithm].params]
-    if unread:
-        raise ValueError(f"{algorithm} does not use {', '.join(unread)}; "
-                         f"it takes {', '.join(ALGORITHMS[algorithm].params)}")
 
 
 @dataclass(frozen=True)

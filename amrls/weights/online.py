@@ -50,7 +50,8 @@ class WeightMethodInfo:
 
 
 WEIGHT_METHODS: dict[str, WeightMethodInfo] = {
-    "fixed": WeightMethodInfo(FIXED, "the initial weights, never changed", ("initial",), True),
+    "fixed": WeightMethodInfo(FIXED, "the initial weights, never changed (all 1: the unweighted rules)", ("initial",),
+                             True),
     "accumulative": WeightMethodInfo(ACCUMULATIVE, "w_i += 1 when learner i is selected, §3.4.2", ("initial",), True),
     # With one learner the penalty δ/(m − 1) is 0: its weight only grows.
     "hill_climber": WeightMethodInfo(HILL_CLIMBER, "w_i += δ when selected, −= δ/(m − 1) otherwise, §3.4.2",
