@@ -1,8 +1,10 @@
 """Training and evaluating an :class:`~amrls.ensemble.AMRLSAgent` on a Gymnasium environment, step by step.
 
-This is the general path for any environment with discrete actions; the
-dissertation's experiments use the compiled loops of ``amrls.runner``, which
-run the same kernels without Python between steps.
+Each step is the learning procedure of §3.2.2 (select, act, weight, learn),
+run through :meth:`AMRLSAgent.step`. This is the general path for any
+environment with discrete actions; the dissertation's experiments use the
+compiled loops of ``amrls.runner``, which run the same kernels without Python
+between steps.
 """
 
 from __future__ import annotations
@@ -64,8 +66,9 @@ def _offset_featurizer(env: gym.Env):
 def make_agent(spec: EnsembleSpec, env: gym.Env, seed: int = 0, features: FeatureMap | None = None) -> AMRLSAgent:
     """An agent for ``env``: tabular on a Discrete observation space, else over ``features``.
 
-    A ``Box`` observation space needs a feature map (Barto's boxes, a uniform
-    grid, tile coding, hashed tiles; see :mod:`amrls.features`); the map is kept
+    A ``Box`` observation space needs a feature map (a kind of
+    ``amrls.features.FEATURE_KINDS``: Barto's boxes, a uniform grid, tile
+    coding §3.4.9, hashed tiles §2.2.3); the map is kept
     as ``agent.feature_map`` so that a saved agent can be evaluated again.
     """
     if features is None:

@@ -261,10 +261,10 @@ class FeatureMap:
         ints[enc.I_DIM] = self.dim
         ints[enc.I_N_PARTITIONS] = self.n_partitions or 0
         ints[enc.I_N_TILINGS] = self.n_active
-        ints[enc.I_SIZE] = self.n_states if self.kind == "tabular" else (self.table_size or 0)
-        if self.kind in ("grid", "tiles"):
+        ints[enc.I_SIZE] = self.n_states or self.table_size or 0  # a kind takes at most one of them
+        if self.low is not None:
             floats = np.array(self.low + self.high, dtype=np.float64)
-        elif self.kind == "hashed_tiles":
+        elif self.scale is not None:
             floats = np.array(self.scale, dtype=np.float64)
         else:
             floats = np.zeros(1)
