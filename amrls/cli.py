@@ -230,8 +230,10 @@ LEARNER_HELP = ("A learner as ALGORITHM[:key=value,...], repeatable; e.g. sarsa_
                 f"ALGORITHM: {', '.join(ALGORITHMS)} (see the list below).")
 WEIGHTS_HELP = (f"Weight method[:key=value,...]: {', '.join(WEIGHT_METHODS)} (default {DEFAULT_WEIGHTS}; "
                 "see the list below).")
+EXPLORATION_SETTINGS = [name for name in ExplorationSpec.__dataclass_fields__ if name != "kind"]
 EXPLORATION_HELP = (f"Exploration rule[:key=value,...]: {', '.join(EXPLORATION_RULES)} (default "
-                    f"{DEFAULT_EXPLORATION}); settings start, end, rate, schedule ({', '.join(SCHEDULES)}).")
+                    f"{DEFAULT_EXPLORATION}); settings {', '.join(EXPLORATION_SETTINGS)} "
+                    f"(schedule: {', '.join(SCHEDULES)}).")
 FEATURES_HELP = (f"Feature map for Box observations, KIND[:key=value,...]: {', '.join(FEATURE_KINDS)} "
                  "(see the list below); lists as low=-1.2/-0.07.")
 
@@ -243,8 +245,8 @@ TRAIN_EPILOG = "\n\n".join([
              + _settings(info.params, aliases=info.aliases)) for name, info in ALGORITHMS.items())),
     _table(f"Weight methods (--weights METHOD[:key=value,...], default {DEFAULT_WEIGHTS}):",
            ((name, f"{info.description}; {_settings(info.params)}") for name, info in WEIGHT_METHODS.items())),
-    _table(f"Exploration (--exploration RULE[:start=...,end=...,rate=...,schedule=...], default "
-           f"{DEFAULT_EXPLORATION}):",
+    _table(f"Exploration (--exploration RULE[:{','.join(f'{name}=...' for name in EXPLORATION_SETTINGS)}], "
+           f"default {DEFAULT_EXPLORATION}):",
            [*((name, info.description + (f"; start, end: {info.parameter}" if info.parameter else ""))
               for name, info in EXPLORATION_RULES.items()),
             *((f"schedule={name}", info.formula) for name, info in SCHEDULES.items())]),
