@@ -12,6 +12,7 @@ import pytest
 
 from amrls.experiments import EXPERIMENTS, STUDIES, STUDY_SIZES, reproduce, studies_for
 from amrls.experiments import cartpole
+from amrls.experiments.base import run_conditions
 
 IDS = ["table-5.8", "table-5.9", "figure-5.8", "figure-5.9", "figure-5.10"]
 STUDY_OF = {"table-5.8": "cartpole-lambda", "figure-5.8": "cartpole-lambda", "figure-5.9": "cartpole-lambda",
@@ -226,12 +227,15 @@ def test_study_runs_do_not_depend_on_the_chunking(monkeypatch):
     """A study in chunks of 1 run equals the same study in one chunk (each run has its own stream)."""
     monkeypatch.setattr(cartpole, "MAX_EPISODES", 20)
     monkeypatch.setattr(cartpole, "SUCCESS_STEPS", 300)
-    monkeypatch.setattr(cartpole, "RUN_CHUNK", 3)
-    whole = cartpole.algorithm_study(3, 7, None)
-    monkeypatch.setattr(cartpole, "RUN_CHUNK", 1)
-    chunked = cartpole.algorithm_study(3, 7, None)
+    study = STUDIES["cartpole-algorithms"]
+    whole = run_conditions(study.key, study.conditions(), runs=3, seed=7, jobs=None, chunk=3)
+    chunked = run_conditions(study.key, study.conditions(), runs=3, seed=7, jobs=None, chunk=1)
     for label in whole:
         assert np.array_equal(whole[label].steps, chunked[label].steps)
         assert np.array_equal(whole[label].run_index, [0, 1, 2])
-    # the shortened task still records success as an episode of SUCCESS_STEPS steps
+    # the shortened task (read when the study runs, not at import) still records success as an episode of
+    # SUCCESS_STEPS steps
+    assert all(rec.steps.shape == (3, 20) for rec in whole.values())
     assert any(rec.success.any() for rec in whole.values())
+    assert {rec.success_steps for rec in whole.values()} == {300}
+

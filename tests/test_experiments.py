@@ -5,12 +5,16 @@ from __future__ import annotations
 import csv
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from amrls.experiments import EXPERIMENTS, STUDIES, STUDY_SIZES, reproduce, resolve_ids, studies_for
+from amrls.experiments import EXPERIMENTS, SECTIONS, STUDIES, STUDY_SIZES, reproduce, resolve_ids, studies_for
+from amrls.experiments import maze as maze_section
+from amrls.experiments.base import RUN_CHUNK, condition_stream, run_conditions
+from amrls.runner.maze import run_maze
 
 ALL_IDS = ["table-5.1", "table-5.2", "table-5.3", "figure-5.2", "figure-5.3", "figure-5.4"]
 EPISODES = {"maze-lambda": 100, "maze-noise": 100, "maze-algorithms": 300}
@@ -94,6 +98,101 @@ def test_reproduce_rejects_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="table-5.1"):
         reproduce(["table-9.9"], runs=2, out=tmp_path)
     assert not any(tmp_path.iterdir())
+
+
+# --------------------------------------------------------------------------- run_conditions and streams
+
+
+def test_study_sizes_are_the_declared_conditions():
+    for key, study in STUDIES.items():
+        assert study.key == key
+        assert STUDY_SIZES[key] == study.size == len(study.conditions()) > 0
+    assert STUDY_SIZES["maze-lambda"] == 2 * len(maze_section.lambda_conditions("wbc")) == 8
+    # every section's studies are registered, none shadowed by another section's key
+    assert sum(len(section.STUDIES) for section in SECTIONS) == len(STUDIES)
+
+
+def test_no_two_conditions_anywhere_share_a_stream():
+    streams = {(key, label): condition_stream(key, label) for key, study in STUDIES.items()
+               for label in study.conditions()}
+    assert len(streams) == sum(STUDY_SIZES.values())
+    assert len(set(streams.values())) == len(streams)
+    assert all(0 <= s < 2**64 for s in streams.values())
+
+
+def test_condition_stream_is_a_stable_hash():
+    """The same in every process and release (Python's salted ``hash`` would not be): the published runs depend on it."""
+    assert condition_stream("maze-lambda", "WBC AMRLS") == 14359857503464987782
+    assert condition_stream("maze-lambda", "WBC AMRLS") != condition_stream("maze-noise", "WBC AMRLS")
+    assert condition_stream("a b", "c") != condition_stream("a", "b c")
+
+
+def _noise_conditions():
+    return STUDIES["maze-noise"].conditions()
+
+
+def test_run_conditions_chunks_and_reports_progress():
+    conditions = _noise_conditions()
+    progress = []
+    chunked = run_conditions("maze-noise", conditions, runs=5, seed=3, jobs=1, progress=progress.append, chunk=2)
+    whole = run_conditions("maze-noise", conditions, runs=5, seed=3, jobs=2, chunk=5)
+    assert progress == [2, 2, 1] * len(conditions)
+    assert list(chunked) == list(conditions)
+    for label in conditions:
+        assert np.array_equal(chunked[label].run_index, np.arange(5))
+        assert np.array_equal(chunked[label].steps, whole[label].steps)
+        assert np.array_equal(chunked[label].greedy_steps, whole[label].greedy_steps)
+    with pytest.raises(ValueError):
+        run_conditions("maze-noise", conditions, runs=0, seed=3, jobs=1)
+
+
+@dataclass
+class _Runs:
+    run_index: np.ndarray
+    stream: int
+
+
+def test_run_conditions_calls_each_batch_in_chunks_of_run_chunk():
+    calls = []
+
+    def batch(*, runs, seed, stream, first_run, jobs):
+        calls.append((runs, seed, stream, first_run, jobs))
+        return _Runs(np.arange(first_run, first_run + runs), stream)
+
+    results = run_conditions("study", {"b": batch, "a": batch}, runs=2 * RUN_CHUNK + 1, seed=8, jobs=3)
+    assert list(results) == ["b", "a"]
+    for label in ("b", "a"):
+        assert np.array_equal(results[label].run_index, np.arange(2 * RUN_CHUNK + 1))
+        assert results[label].stream == condition_stream("study", label)
+    assert calls == [(n, 8, condition_stream("study", label), first, 3) for label in ("b", "a")
+                     for n, first in ((RUN_CHUNK, 0), (RUN_CHUNK, RUN_CHUNK), (1, 2 * RUN_CHUNK))]
+
+
+def test_a_conditions_runs_depend_only_on_its_study_and_label():
+    """Dropping or reordering the other conditions changes nothing; the stream is the (study, label) hash."""
+    conditions = _noise_conditions()
+    labels = list(conditions)
+    together = run_conditions("maze-noise", conditions, runs=3, seed=3, jobs=1)
+    reordered = run_conditions("maze-noise", {label: conditions[label] for label in reversed(labels)},
+                               runs=3, seed=3, jobs=1)
+    alone = run_conditions("maze-noise", {labels[2]: conditions[labels[2]]}, runs=3, seed=3, jobs=1)
+    assert list(reordered) == labels[::-1]
+    for label in labels:
+        assert np.array_equal(together[label].steps, reordered[label].steps)
+    assert np.array_equal(alone[labels[2]].steps, together[labels[2]].steps)
+    # ... and is the runner's own run under that stream: a study can be resumed from any run
+    spec = maze_section.lambda_conditions("wmv")[labels[2].removeprefix("WMV ")]
+    third = run_maze(spec, maze_section.maze(), runs=1, episodes=100, noise=maze_section.NOISE, seed=3,
+                     stream=condition_stream("maze-noise", labels[2]), first_run=2)
+    assert np.array_equal(third.steps[0], together[labels[2]].steps[2])
+
+
+def test_the_same_condition_under_two_labels_or_studies_draws_other_runs():
+    batch = _noise_conditions()["WMV λ=0.01"]
+    twice = run_conditions("maze-noise", {"one": batch, "two": batch}, runs=3, seed=3, jobs=1)
+    elsewhere = run_conditions("maze-other", {"one": batch}, runs=3, seed=3, jobs=1)
+    assert not np.array_equal(twice["one"].steps, twice["two"].steps)
+    assert not np.array_equal(twice["one"].steps, elsewhere["one"].steps)
 
 
 # --------------------------------------------------------------------------- tables 5.1 and 5.2

@@ -11,6 +11,7 @@ import pytest
 
 from amrls.experiments import EXPERIMENTS, STUDIES, STUDY_SIZES, reproduce, studies_for
 from amrls.experiments import mountain_car as mc
+from amrls.experiments.base import condition_stream, run_conditions
 from amrls.runner.control import run_control
 
 IDS = ["table-5.10", "figure-5.12", "figure-5.13", "table-5.11", "table-5.12", "table-5.13"]
@@ -203,16 +204,16 @@ def test_reproduce_is_deterministic(produced, tmp_path):
 
 
 def test_runs_do_not_depend_on_jobs_chunks_or_other_conditions():
-    conditions = mc.featurization_conditions()
+    study = STUDIES["mc-featurization"]
+    conditions = study.conditions()
     keys = ["accumulating α=0.05 AMRLS (WBC)", "replacing α=0.15 (N_t, N_p) = (5, 9)"]
-    both = mc._run_conditions("featurization", {k: conditions[k] for k in keys}, runs=3, seed=4, jobs=1,
-                              progress=None)
-    alone = mc._run_conditions("featurization", {keys[1]: conditions[keys[1]]}, runs=3, seed=4, jobs=2,
-                               progress=None)
+    both = run_conditions(study.key, {k: conditions[k] for k in keys}, runs=3, seed=4, jobs=1)
+    alone = run_conditions(study.key, {keys[1]: conditions[keys[1]]}, runs=3, seed=4, jobs=2, chunk=2)
     assert np.array_equal(both[keys[1]].steps, alone[keys[1]].steps)
     assert np.array_equal(both[keys[1]].run_index, [0, 1, 2])
     # run 2 alone is run 2 of the batch: a study can be resumed or split across machines
-    spec, maps = conditions[keys[0]]
+    spec, maps = mc.featurization_conditions()[keys[0]]
     third = run_control(spec, "mountain_car", maps, runs=1, max_episodes=mc.EPISODES, episode_cap=mc.EPISODE_CAP,
-                        seed=4, stream=mc._stream("featurization", keys[0]), first_run=2)
+                        seed=4, stream=condition_stream(study.key, keys[0]), first_run=2)
     assert np.array_equal(both[keys[0]].steps[2], third.steps[0])
+

@@ -48,7 +48,7 @@ def test_pursuit_experiments_are_registered():
         assert exp.comparison  # every report explains why it differs
     for key in STUDY_KEYS:
         assert STUDIES[key].default_runs == 50
-        assert STUDY_SIZES[key] == P.STUDY_SIZES[key]
+        assert STUDY_SIZES[key] == len(P.STUDIES[key].conditions())
     assert studies_for(["table-5.4", "figure-5.6"]) == ["pursuit-cooperation"]
     assert studies_for(IDS) == STUDY_KEYS
 

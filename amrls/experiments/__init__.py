@@ -8,13 +8,13 @@ from typing import Callable
 from amrls.experiments import cartpole, maze, mountain_car, pursuit
 from amrls.experiments.base import Experiment, Record, Study, write_outputs
 
-# One module per dissertation section; each exports EXPERIMENTS, STUDIES and STUDY_SIZES.
-# A new section is one more entry here.
+# One module per dissertation section; each exports EXPERIMENTS and STUDIES. A new section is one more entry here.
 SECTIONS = (maze, pursuit, cartpole, mountain_car)
 
 EXPERIMENTS: dict[str, Experiment] = {exp.id: exp for section in SECTIONS for exp in section.EXPERIMENTS}
 STUDIES: dict[str, Study] = {key: study for section in SECTIONS for key, study in section.STUDIES.items()}
-STUDY_SIZES: dict[str, int] = {key: n for section in SECTIONS for key, n in section.STUDY_SIZES.items()}
+# Conditions per study, for progress bars: a study of R runs reports STUDY_SIZES[key] · R runs done.
+STUDY_SIZES: dict[str, int] = {key: study.size for key, study in STUDIES.items()}
 
 
 def resolve_ids(ids: list[str]) -> list[str]:

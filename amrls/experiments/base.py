@@ -1,21 +1,94 @@
 """Experiments are data: an id, the studies (sets of seeded runs) it needs, and how it summarises them.
 
-A *study* is a pure function ``(runs, seed, jobs, progress) -> {condition: records}``;
-experiments that need the same study (Tables 5.1, 5.2 and Figure 5.2 share
-their runs) get it computed once per ``reproduce`` call. Records carry run
-indices, so a study split over processes or machines recombines unchanged.
+A *study* is an ordered set of *conditions* — one learner or ensemble on one
+task, the cells of a dissertation table (Chapter 5) — each run ``runs`` times
+under one seed. A section module (``maze``, ``pursuit``, ``cartpole``,
+``mountain_car``) declares each study's conditions once, as a mapping
+condition label → :data:`RunBatch`; :func:`run_conditions` runs every study,
+and a study's size (its number of conditions, for progress bars) is the
+length of that mapping. Experiments that need the same study (Tables 5.1,
+5.2 and Figure 5.2 share their runs) get it computed once per ``reproduce``
+call.
+
+Random streams
+--------------
+Run ``r`` of a condition draws from child ``r`` of
+``SeedSequence([seed, stream])`` (:func:`amrls.utils.rng.make_states`), where
+the condition's ``stream`` is :func:`condition_stream` of (study key,
+condition label): the first 64 bits of the BLAKE2b hash of both. A
+condition's runs therefore depend only on the seed, its study, its label and
+its own settings — not on which other conditions its study has, nor on their
+order, nor on ``jobs`` or how its runs are chunked — and two conditions
+(within a study or across studies) never share a stream, unless their 64-bit
+hashes collide (``tests/test_experiments.py`` checks that none of the
+registered ones do). Renaming a condition or its study changes its runs.
+
+Runs are computed in chunks of :data:`RUN_CHUNK` so that progress can be
+reported as they finish; records carry run indices, and
+:func:`amrls.runner.records.concatenate_records` joins the chunks, so a study
+split over processes or machines recombines unchanged.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping, Protocol
 
 import numpy as np
+
+from amrls.runner.records import concatenate_records
+
+RUN_CHUNK = 10
+"""Runs per call of a condition's batch: the granularity of progress reports."""
+
+
+class RunBatch(Protocol):
+    """Runs ``first_run .. first_run + runs - 1`` of one condition under ``(seed, stream)``; returns its records.
+
+    Every runner fits with its task settings bound (``functools.partial``):
+    :func:`~amrls.runner.maze.run_maze`, :func:`~amrls.runner.control.run_control`,
+    :func:`~amrls.runner.pursuit.run_pursuit`, :func:`~amrls.runner.pursuit.run_random_pursuit`.
+    """
+
+    def __call__(self, *, runs: int, seed: int, stream: int, first_run: int, jobs: int | None) -> Any: ...
+
+
+def condition_stream(study: str, label: str) -> int:
+    """The random stream of condition ``label`` of study ``study`` (module docstring, "Random streams").
+
+    A stable hash (not Python's ``hash``, which is salted per process), so the
+    stream is the same in every process and on every machine.
+    """
+    digest = hashlib.blake2b(f"{study}\0{label}".encode(), digest_size=8).digest()
+    return int.from_bytes(digest, "little")
+
+
+def run_conditions(study: str, conditions: Mapping[str, RunBatch], *, runs: int, seed: int, jobs: int | None,
+                   progress: Callable[[int], None] | None = None, chunk: int = RUN_CHUNK) -> dict[str, Any]:
+    """Run every condition of ``study`` ``runs`` times under ``seed``; ``{label: records}`` in the given order.
+
+    Each condition's runs are computed ``chunk`` at a time, ``progress(n)``
+    called after each chunk of ``n`` runs, and the chunks concatenated; the
+    records do not depend on ``chunk`` or ``jobs``.
+    """
+    if runs < 1 or chunk < 1:
+        raise ValueError(f"runs and chunk must be ≥ 1, got {runs} and {chunk}")
+    results = {}
+    for label, run in conditions.items():
+        stream = condition_stream(study, label)
+        parts = []
+        for first in range(0, runs, chunk):
+            count = min(chunk, runs - first)
+            parts.append(run(runs=count, seed=seed, stream=stream, first_run=first, jobs=jobs))
+            if progress:
+                progress(count)
+        results[label] = concatenate_records(parts)
+    return results
 
 
 @dataclass(frozen=True)
@@ -42,12 +115,27 @@ class Record:
 
 @dataclass
 class Study:
-    """A named set of conditions, each a batch of seeded runs; ``run`` computes them."""
+    """A named set of conditions, each a batch of seeded runs.
+
+    ``conditions()`` builds the ordered mapping label → :data:`RunBatch` when
+    it is needed (so a section's settings are read when the study runs, and
+    nothing is loaded or compiled at import).
+    """
 
     key: str
     description: str
-    run: Callable[..., dict[str, Any]]
+    conditions: Callable[[], Mapping[str, RunBatch]]
     default_runs: int = 50
+
+    @property
+    def size(self) -> int:
+        """The number of conditions: a study of R runs calls ``progress`` for ``size · R`` runs in all."""
+        return len(self.conditions())
+
+    def run(self, runs: int, seed: int, jobs: int | None, progress: Callable[[int], None] | None = None
+            ) -> dict[str, Any]:
+        """``{condition label: records}`` of ``runs`` runs of every condition (:func:`run_conditions`)."""
+        return run_conditions(self.key, self.conditions(), runs=runs, seed=seed, jobs=jobs, progress=progress)
 
 
 @dataclass

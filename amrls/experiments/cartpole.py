@@ -50,8 +50,7 @@ at α = 0.5 at most half succeed). For the generic AC(λ) β ∈ {0.02, 0.05, 0.
 0.5} were tried: β = 0.1 (Barto's effective critic step β·(1 − λ_v) =
 0.5·0.2) lets only about half of the AC(λ) runs succeed, β ≤ 0.05 about 90%;
 β = 0.05 is the largest such value. The settings were fixed before any AMRLS
-condition was run (the pilots used seed 0, so they share some random streams
-with the default runs; a selection on them can only favour the single learners).
+condition was run; a selection on the single learners can only favour them.
 
 Metrics (per run, then mean and population standard deviation over the runs,
 failed runs included):
@@ -69,13 +68,14 @@ failed runs included):
 from __future__ import annotations
 
 import math
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from amrls.ensemble import EnsembleSpec
 from amrls.experiments import plotting as _plotting  # noqa: F401  (selects the Agg backend)
-from amrls.experiments.base import Experiment, Record, Study, mean_std
+from amrls.experiments.base import Experiment, Record, RunBatch, Study, mean_std
 from amrls.features.maps import FeatureMap
 from amrls.learners import LearnerSpec
 from amrls.exploration import ExplorationSpec
@@ -94,7 +94,6 @@ LAMBDAS = (0.1, 0.5, 0.8)
 ALGORITHM_LAMBDA = 0.7
 MAX_EPISODES = 1_000  # §5.3.1: a run fails after 1,000 failures
 SUCCESS_STEPS = 100_000  # ... and succeeds when an episode lasts 100,000 steps
-RUN_CHUNK = 10
 FAMILIES = {"SARSA(λ)": "sarsa_lambda", "Q(λ)": "q_lambda"}
 
 
@@ -135,37 +134,21 @@ def algorithm_conditions() -> dict[str, EnsembleSpec]:
     return conditions
 
 
-def _run_conditions(conditions: dict[str, EnsembleSpec], *, runs, seed, jobs, progress):
-    results = {}
-    for index, (label, spec) in enumerate(conditions.items()):
-        parts = []
-        for first in range(0, runs, RUN_CHUNK):
-            count = min(RUN_CHUNK, runs - first)
-            # Each condition has its own family of streams, so adding a condition never changes another's runs.
-            parts.append(run_control(spec, "cartpole", FeatureMap.boxes(), runs=count, max_episodes=MAX_EPISODES,
-                                     episode_cap=SUCCESS_STEPS, success_steps=SUCCESS_STEPS, seed=seed, stream=index,
-                                     first_run=first, jobs=jobs))
-            if progress:
-                progress(count)
-        results[label] = ControlRecords.concatenate(parts)
-    return results
-
-
-def lambda_study(runs, seed, jobs, progress=None):
-    return _run_conditions(lambda_conditions(), runs=runs, seed=seed, jobs=jobs, progress=progress)
-
-
-def algorithm_study(runs, seed, jobs, progress=None):
-    return _run_conditions(algorithm_conditions(), runs=runs, seed=seed, jobs=jobs, progress=progress)
+def _on_cartpole(conditions: dict[str, EnsembleSpec]) -> dict[str, RunBatch]:
+    """Each ensemble as a batch of §5.3.1 runs: boxes, until 100,000 balanced steps or 1,000 failures."""
+    return {label: partial(run_control, spec, "cartpole", FeatureMap.boxes(), max_episodes=MAX_EPISODES,
+                           episode_cap=SUCCESS_STEPS, success_steps=SUCCESS_STEPS)
+            for label, spec in conditions.items()}
 
 
 STUDIES = {
     "cartpole-lambda": Study("cartpole-lambda", "SARSA(λ) and Q(λ), λ = 0.1/0.5/0.8, alone and as AMRLS with WBC; "
-                             "until 100,000 balanced steps or 1,000 failures", lambda_study),
+                             "until 100,000 balanced steps or 1,000 failures",
+                             lambda: _on_cartpole(lambda_conditions())),
     "cartpole-algorithms": Study("cartpole-algorithms", "AC(λ), Q(λ), SARSA(λ) at λ = 0.7, alone and as AMRLS with "
-                                 "WMV; until 100,000 balanced steps or 1,000 failures", algorithm_study),
+                                 "WMV; until 100,000 balanced steps or 1,000 failures",
+                                 lambda: _on_cartpole(algorithm_conditions())),
 }
-STUDY_SIZES = {"cartpole-lambda": 8, "cartpole-algorithms": 4}  # conditions per study, for progress bars
 
 # --------------------------------------------------------------------------- the dissertation's numbers
 

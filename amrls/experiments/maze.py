@@ -32,18 +32,18 @@ Metrics:
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
 
 import numpy as np
 
 from amrls.ensemble import EnsembleSpec
 from amrls.envs.maze import load_maze
-from amrls.experiments.base import Experiment, Record, Study, mean_std
+from amrls.experiments.base import Experiment, Record, RunBatch, Study, mean_std
 from amrls.experiments.plotting import learning_curves
 from amrls.learners import LearnerSpec
 from amrls.exploration import ExplorationSpec
-from amrls.runner.maze import MazeRecords, run_maze
+from amrls.runner.maze import run_maze
 from amrls.weights import WeightSpec
 
 MAZE = "amrls10x10"
@@ -53,7 +53,6 @@ EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.1, end=0.0, rate=0.95, s
 WEIGHTS = WeightSpec("accumulative")
 LAMBDAS = (0.01, 0.5, 0.8)
 NOISE = (40, 20)  # Fig. 5.3: an obstacle at episode 40, removed 20 episodes later (0-based episode 40 = the 41st)
-RUN_CHUNK = 10
 
 
 @lru_cache(maxsize=1)
@@ -89,44 +88,38 @@ def algorithm_conditions() -> dict[str, EnsembleSpec]:
     return conditions
 
 
-def _run_conditions(conditions: dict[str, EnsembleSpec], *, runs, seed, jobs, episodes, progress, noise=None):
-    results = {}
-    for index, (label, spec) in enumerate(conditions.items()):
-        parts = []
-        for first in range(0, runs, RUN_CHUNK):
-            count = min(RUN_CHUNK, runs - first)
-            # Each condition has its own family of streams, so adding a condition never changes another's runs.
-            parts.append(run_maze(spec, maze(), runs=count, episodes=episodes, seed=seed, stream=index,
-                                  first_run=first, noise=noise, jobs=jobs))
-            if progress:
-                progress(count)
-        results[label] = MazeRecords.concatenate(parts)
-    return results
+def _on_maze(conditions: dict[str, EnsembleSpec], *, episodes: int, noise=None) -> dict[str, RunBatch]:
+    """Each ensemble as a batch of runs on :data:`MAZE`, ``episodes`` episodes each (``noise``: Fig. 5.3's obstacle)."""
+    return {label: partial(run_maze, spec, maze(), episodes=episodes, noise=noise)
+            for label, spec in conditions.items()}
 
 
-def lambda_study(runs, seed, jobs, progress=None):
+def lambda_study_conditions() -> dict[str, RunBatch]:
+    """Tables 5.1, 5.2 and Figure 5.2: :func:`lambda_conditions` with WBC and with WMV, 100 episodes."""
     conditions = {f"{rule.upper()} {label}": spec for rule in ("wbc", "wmv")
                   for label, spec in lambda_conditions(rule).items()}
-    return _run_conditions(conditions, runs=runs, seed=seed, jobs=jobs, episodes=100, progress=progress)
+    return _on_maze(conditions, episodes=100)
 
 
-def noise_study(runs, seed, jobs, progress=None):
+def noise_study_conditions() -> dict[str, RunBatch]:
+    """Figure 5.3: :func:`lambda_conditions` with WMV and the obstacle of :data:`NOISE`, 100 episodes."""
     conditions = {f"WMV {label}": spec for label, spec in lambda_conditions("wmv").items()}
-    return _run_conditions(conditions, runs=runs, seed=seed, jobs=jobs, episodes=100, progress=progress, noise=NOISE)
+    return _on_maze(conditions, episodes=100, noise=NOISE)
 
 
-def algorithm_study(runs, seed, jobs, progress=None):
-    return _run_conditions(algorithm_conditions(), runs=runs, seed=seed, jobs=jobs, episodes=300, progress=progress)
+def algorithm_study_conditions() -> dict[str, RunBatch]:
+    """Table 5.3 and Figure 5.4: :func:`algorithm_conditions`, 300 episodes."""
+    return _on_maze(algorithm_conditions(), episodes=300)
 
 
 STUDIES = {
     "maze-lambda": Study("maze-lambda", "SARSA(λ), λ = 0.01/0.5/0.8, and AMRLS with WBC and WMV; 100 episodes",
-                         lambda_study),
-    "maze-noise": Study("maze-noise", "as maze-lambda (WMV) with the obstacle noise of Fig. 5.3", noise_study),
+                         lambda_study_conditions),
+    "maze-noise": Study("maze-noise", "as maze-lambda (WMV) with the obstacle noise of Fig. 5.3",
+                        noise_study_conditions),
     "maze-algorithms": Study("maze-algorithms", "AC(λ), Q(λ), SARSA(λ) at λ = 0.5 and AMRLS with WMV; 300 episodes",
-                             algorithm_study),
+                             algorithm_study_conditions),
 }
-STUDY_SIZES = {"maze-lambda": 8, "maze-noise": 4, "maze-algorithms": 4}  # conditions per study, for progress bars
 
 # The dissertation's numbers: Table 5.1 (steps / std), Table 5.2 (rate % / std), Table 5.3.
 PAPER_5_1 = {"WBC": {"AMRLS": (21.9, 2.9), "λ=0.01": (36.2, 12.1), "λ=0.5": (25.9, 3.7), "λ=0.8": (41.0, 13.6)},

@@ -22,7 +22,7 @@ chosen from the text and from the *single-learner* numbers it publishes
   89 / 574 / 265 for (5, 9) (89 / 716 / 249). ``run_control`` ignores
   ``random_start`` for the mountain car (``control_reset`` always calls
   ``mountain_car_start``); once it honours it, pass it in
-  :func:`_run_conditions`.
+  :func:`_on_mountain_car`.
 * **Features** (§3.4.9): tile coding ``FeatureMap.tiles`` over
   [−1.2, 0.5] × [−0.07, 0.07] with (N_t, N_p) = (10, 9) unless stated — N_t
   tilings, each an N_p × N_p grid displaced by t/N_t of a tile (our tile
@@ -86,13 +86,13 @@ deviation too.
 
 from __future__ import annotations
 
-import zlib
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from amrls.ensemble import EnsembleSpec
-from amrls.experiments.base import Experiment, Record, Study, mean_std
+from amrls.experiments.base import Experiment, Record, RunBatch, Study, mean_std
 from amrls.experiments.plotting import learning_curves
 from amrls.features.maps import FeatureMap
 from amrls.learners import LearnerSpec
@@ -109,7 +109,6 @@ SENSITIVITY_TRACES = "replacing"
 TRACE_KINDS = (TRACES, SENSITIVITY_TRACES)
 EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.0)
 WEIGHTS = WeightSpec("accumulative")
-RUN_CHUNK = 10
 
 ALPHAS = (0.01, 0.05, 0.1, 0.15)  # Table 5.10
 LAMBDAS = (0.3, 0.5, 0.8, 0.95)
@@ -134,26 +133,6 @@ def sarsa(lam: float, alpha: float, traces: str = TRACES) -> LearnerSpec:
 
 def ensemble(learners, rule: str = "wmv") -> EnsembleSpec:
     return EnsembleSpec(tuple(learners), rule=rule, weights=WEIGHTS, exploration=EXPLORATION)
-
-
-def _stream(study: str, label: str) -> int:
-    """A condition's random stream, fixed by its name: adding or reordering conditions changes no other's runs."""
-    return zlib.crc32(f"mountain-car/{study}/{label}".encode())
-
-
-def _run_conditions(study: str, conditions: dict[str, tuple[EnsembleSpec, object]], *, runs, seed, jobs, progress):
-    results = {}
-    for label, (spec, maps) in conditions.items():
-        parts = []
-        for first in range(0, runs, RUN_CHUNK):
-            count = min(RUN_CHUNK, runs - first)
-            parts.append(run_control(spec, "mountain_car", maps, runs=count, max_episodes=EPISODES,
-                                     episode_cap=EPISODE_CAP, seed=seed, stream=_stream(study, label),
-                                     first_run=first, jobs=jobs))
-            if progress:
-                progress(count)
-        results[label] = ControlRecords.concatenate(parts)
-    return results
 
 
 # --------------------------------------------------------------------------- conditions
@@ -208,34 +187,23 @@ def featurization_conditions() -> dict[str, tuple[EnsembleSpec, object]]:
     return conditions
 
 
-def alpha_lambda_study(runs, seed, jobs, progress=None):
-    return _run_conditions("alpha-lambda", alpha_lambda_conditions(), runs=runs, seed=seed, jobs=jobs,
-                           progress=progress)
-
-
-def lambda_study(runs, seed, jobs, progress=None):
-    return _run_conditions("lambda", lambda_conditions(), runs=runs, seed=seed, jobs=jobs, progress=progress)
-
-
-def featurization_study(runs, seed, jobs, progress=None):
-    return _run_conditions("featurization", featurization_conditions(), runs=runs, seed=seed, jobs=jobs,
-                           progress=progress)
+def _on_mountain_car(conditions: dict[str, tuple[EnsembleSpec, object]]) -> dict[str, RunBatch]:
+    """Each (ensemble, feature map(s)) as a batch of runs of :data:`EPISODES` episodes capped at :data:`EPISODE_CAP`."""
+    return {label: partial(run_control, spec, "mountain_car", maps, max_episodes=EPISODES, episode_cap=EPISODE_CAP)
+            for label, (spec, maps) in conditions.items()}
 
 
 STUDIES = {
     "mc-alpha-lambda": Study("mc-alpha-lambda", "SARSA(λ) for α ∈ {0.01, 0.05, 0.1, 0.15} × λ ∈ {0.3, 0.5, 0.8, "
                              "0.95}, tiles (10, 9), accumulating and replacing traces; 100 episodes",
-                             alpha_lambda_study, default_runs=50),
+                             lambda: _on_mountain_car(alpha_lambda_conditions()), default_runs=50),
     "mc-lambda": Study("mc-lambda", "AMRLS (WBC, WMV, WQV) of SARSA(λ = 0.3, 0.5, 0.8) at α = 0.01 and each "
-                       "learner alone, both trace kinds; 100 episodes", lambda_study, default_runs=30),
+                       "learner alone, both trace kinds; 100 episodes",
+                       lambda: _on_mountain_car(lambda_conditions()), default_runs=30),
     "mc-featurization": Study("mc-featurization", "SARSA(0.8) with tilings (10, 9), (10, 5), (5, 9) and their "
                               "AMRLS (WMV, WBC) at α = 0.01, 0.05, 0.15, both trace kinds; 100 episodes",
-                              featurization_study, default_runs=30),
+                              lambda: _on_mountain_car(featurization_conditions()), default_runs=30),
 }
-STUDY_SIZES = {"mc-alpha-lambda": len(TRACE_KINDS) * len(LAMBDAS) * len(ALPHAS),
-               "mc-lambda": len(TRACE_KINDS) * (len(LAMBDA_RULES) + len(ENSEMBLE_LAMBDAS)),
-               "mc-featurization": len(TRACE_KINDS) * len(FEATURIZATION_ALPHAS) * (len(FEATURIZATION_RULES)
-                                                                                   + len(TILINGS))}
 
 # --------------------------------------------------------------------------- the dissertation's numbers
 

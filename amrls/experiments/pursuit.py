@@ -59,13 +59,15 @@ Metrics (per condition, 50 runs):
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from amrls.ensemble import EnsembleSpec
 from amrls.experiments.plotting import learning_curves
-from amrls.experiments.base import Experiment, Record, Study, mean_std
+from amrls.experiments.base import Experiment, Record, RunBatch, Study, mean_std
 from amrls.learners import LearnerSpec
 from amrls.exploration import ExplorationSpec
 from amrls.runner.pursuit import PursuitRecords, run_pursuit, run_random_pursuit
@@ -79,7 +81,6 @@ EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.1, end=0.0, rate=0.995, 
 WEIGHTS = WeightSpec("accumulative")
 EPISODES = 3000
 AFTER = 1000  # "after convergence": the last AFTER episodes of a run
-RUN_CHUNK = 10
 RULES = ("MV", "BC")
 
 RANDOM = "Random"
@@ -88,9 +89,6 @@ SENSATION = "Sharing Sensation"
 POLICIES = "Sharing Policies"
 POLICY = "Sharing Policy"  # Table 5.6's spelling
 STRATEGIES = {NO_COOPERATION: "independent", POLICY: "policy", SENSATION: "sensation"}
-
-# Each study draws from its own family of streams, so no two conditions anywhere share runs.
-STREAM_BASE = {"pursuit-cooperation": 0, "pursuit-lambda": 100, "pursuit-strategies": 200}
 
 
 def q_lambda(lam: float = LAMBDA) -> LearnerSpec:
@@ -125,48 +123,29 @@ def strategy_conditions(rule: str) -> dict[str, tuple[EnsembleSpec, str | tuple[
     return conditions
 
 
-def _run_conditions(study: str, conditions, *, runs, seed, jobs, progress) -> dict[str, PursuitRecords]:
-    results = {}
-    for index, (label, (spec, cooperation)) in enumerate(conditions.items()):
-        parts = []
-        for first in range(0, runs, RUN_CHUNK):
-            count = min(RUN_CHUNK, runs - first)
-            common = dict(runs=count, episodes=EPISODES, seed=seed, stream=STREAM_BASE[study] + index,
-                          first_run=first, jobs=jobs)
-            if spec is None:
-                parts.append(run_random_pursuit(**common))
-            else:
-                parts.append(run_pursuit(spec, cooperation=cooperation, **common))
-            if progress:
-                progress(count)
-        results[label] = PursuitRecords.concatenate(parts)
-    return results
+def _in_pursuit(conditions: dict[str, tuple[EnsembleSpec | None, str | tuple[str, ...] | None]]
+                ) -> dict[str, RunBatch]:
+    """Each (ensemble, cooperation) as a batch of runs of :data:`EPISODES` episodes; no ensemble: random predators."""
+    return {label: partial(run_random_pursuit, episodes=EPISODES) if spec is None
+            else partial(run_pursuit, spec, cooperation=cooperation, episodes=EPISODES)
+            for label, (spec, cooperation) in conditions.items()}
 
 
-def cooperation_study(runs, seed, jobs, progress=None):
-    return _run_conditions("pursuit-cooperation", cooperation_conditions(), runs=runs, seed=seed, jobs=jobs,
-                           progress=progress)
-
-
-def lambda_study(runs, seed, jobs, progress=None):
-    conditions = {f"{rule} {label}": c for rule in RULES for label, c in lambda_conditions(rule).items()}
-    return _run_conditions("pursuit-lambda", conditions, runs=runs, seed=seed, jobs=jobs, progress=progress)
-
-
-def strategy_study(runs, seed, jobs, progress=None):
-    conditions = {f"{rule} {label}": c for rule in RULES for label, c in strategy_conditions(rule).items()}
-    return _run_conditions("pursuit-strategies", conditions, runs=runs, seed=seed, jobs=jobs, progress=progress)
+def _by_rule(conditions: Callable[[str], dict]) -> dict:
+    """Tables 5.5 and 5.6: ``conditions(rule)`` for MV, then for BC, labelled ``"MV AMRLS"``, ``"BC λ=0.1"``, ..."""
+    return {f"{rule} {label}": c for rule in RULES for label, c in conditions(rule).items()}
 
 
 STUDIES = {
     "pursuit-cooperation": Study("pursuit-cooperation", "random predators; Q(λ=0.5) with no cooperation, sharing "
-                                 f"sensation, sharing policies; {EPISODES} episodes", cooperation_study),
+                                 f"sensation, sharing policies; {EPISODES} episodes",
+                                 lambda: _in_pursuit(cooperation_conditions())),
     "pursuit-lambda": Study("pursuit-lambda", "Q(λ), λ = 0.1/0.5/0.8, sharing policies, and AMRLS with MV and BC; "
-                            f"{EPISODES} episodes", lambda_study),
+                            f"{EPISODES} episodes", lambda: _in_pursuit(_by_rule(lambda_conditions))),
     "pursuit-strategies": Study("pursuit-strategies", "Q(λ=0.5) under each cooperation strategy and AMRLS of the three "
-                                f"with MV and BC; {EPISODES} episodes", strategy_study),
+                                f"with MV and BC; {EPISODES} episodes",
+                                lambda: _in_pursuit(_by_rule(strategy_conditions))),
 }
-STUDY_SIZES = {"pursuit-cooperation": 4, "pursuit-lambda": 8, "pursuit-strategies": 8}
 
 # The dissertation's numbers (§5.2.2): steps per capture.
 PAPER_RANDOM = 101.06
