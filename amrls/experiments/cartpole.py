@@ -36,9 +36,7 @@ compared learner (single learners and AMRLS alike):
   ``barto_ac``, §5.3.1 "Barto et al.'s method is extended") with pole.c's
   constants — actor α = 1000, critic β = 0.5 and λ_v = 0.8 — and the table's
   λ = 0.7 as the actor's trace factor; it votes its most probable action
-  (push right iff w > 0). (The generic ``ac_lambda`` learner with critic step
-  β = ``AC_BETA`` = 0.05 is what the pilot sweep below tuned; it is kept for
-  comparison but not used by the tables.);
+  (push right iff w > 0);
 * weights: accumulative (§3.4.2) for WBC and WMV.
 
 How they were chosen: on pilot sweeps of 10–20 runs of the *single learners
@@ -46,10 +44,7 @@ only* (never of AMRLS), over α ∈ {0.1, 0.2, 0.5}, accumulating/replacing
 traces, and ε ∈ {0, 0.01·0.99^e, 0.05·0.99^e, 0.1·0.99^e, 0.1·0.995^e}, taking
 the setting under which the most single-learner runs succeed (α = 0.1 and
 ε = 0.01·0.99^e: 80–100% of the runs of every SARSA(λ) and Q(λ) learner;
-at α = 0.5 at most half succeed). For the generic AC(λ) β ∈ {0.02, 0.05, 0.1, 0.2,
-0.5} were tried: β = 0.1 (Barto's effective critic step β·(1 − λ_v) =
-0.5·0.2) lets only about half of the AC(λ) runs succeed, β ≤ 0.05 about 90%;
-β = 0.05 is the largest such value. The settings were fixed before any AMRLS
+at α = 0.5 at most half succeed). The settings were fixed before any AMRLS
 condition was run; a selection on the single learners can only favour them.
 
 Metrics (per run, then mean and population standard deviation over the runs,
@@ -86,7 +81,6 @@ import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
 
 ALPHA = 0.1
 GAMMA = 0.95
-AC_BETA = 0.05
 TRACES = "accumulating"
 EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.01, end=0.0, rate=0.99, schedule="exponential")
 WEIGHTS = WeightSpec("accumulative")
@@ -104,11 +98,11 @@ BARTO_ALPHA, BARTO_BETA, BARTO_LAMBDA_CRITIC = 1000.0, 0.5, 0.8
 
 
 def learner(algorithm: str, lam: float) -> LearnerSpec:
+    """One §5.3.2 learner at trace factor ``lam``: ``barto_ac`` with pole.c's constants, else this module's α."""
     if algorithm == "barto_ac":
         return LearnerSpec("barto_ac", alpha=BARTO_ALPHA, beta=BARTO_BETA, gamma=GAMMA, lam=lam,
                            lam_critic=BARTO_LAMBDA_CRITIC)
-    beta = AC_BETA if algorithm == "ac_lambda" else 0.1  # β is AC's critic step; the others ignore it
-    return LearnerSpec(algorithm, alpha=ALPHA, gamma=GAMMA, lam=lam, beta=beta, traces=TRACES)
+    return LearnerSpec(algorithm, alpha=ALPHA, gamma=GAMMA, lam=lam, traces=TRACES)
 
 
 def ensemble(learners, rule) -> EnsembleSpec:
