@@ -165,7 +165,8 @@ def write_episodes_csv(path: Path, study_results: dict[str, dict[str, Any]]) -> 
 
 
 def format_number(value: float | None) -> str:
-    """A measured or published number to four significant digits (CPU times are milliseconds); "—" for none."""
+    """A measured or published number to four significant digits, so a CPU time of milliseconds keeps its digits
+    (``0.003812``); "—" for none."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "—"
     return f"{value:.4g}"

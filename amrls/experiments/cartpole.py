@@ -23,11 +23,12 @@ learner is the ensemble.
 Settings the dissertation leaves open, chosen once and kept fixed across every
 compared learner (single learners and AMRLS alike):
 
-* γ = 0.95, Barto et al.'s discount (REFERENCES.md); Q (and AC's critic and
-  preferences) initialised to 0, which with the 0/−2 reward is optimistic;
-* α = 0.1, the textbook step size, for every learner (AC(λ): the actor's α);
+* γ = 0.95, the discount of Barto et al.'s ``pole.c``; Q (and the ASE/ACE's
+  weights) initialised to 0, which with the 0/−2 reward is optimistic;
+* α = 0.1, the textbook step size, for every Q(λ) and SARSA(λ) learner;
 * accumulating traces (Barto et al.'s ASE and ACE accumulate their traces),
-  decayed by γλ, dropped below 1e-4, cleared at the start of every episode;
+  decayed by γλ (the ASE/ACE's by λ and λ_v, as in ``pole.c``), dropped below
+  1e-4, cleared at the start of every episode;
 * ε-greedy on the aggregated scores (§5.3.1 "the ε-greedy strategy is
   adopted"), decayed as §2.1.6 asks: ε = 0.01·0.99^episode (0.0037 at
   episode 100, 0.00049 at episode 300). ε > 0 matters: with ε = 0 and the
@@ -92,7 +93,7 @@ FAMILIES = {"SARSA(λ)": "sarsa_lambda", "Q(λ)": "q_lambda"}
 
 
 # AC(λ) of Table 5.9 is "Barto et al.'s method extended" (§5.3.1): the ASE/ACE of pole.c, with its own
-# constants (REFERENCES.md): actor α = 1000 on (1 − λ)(y − ½)-scaled traces, critic β = 0.5 and λ_v = 0.8;
+# constants: actor α = 1000 on (1 − λ)(y − ½)-scaled traces, critic β = 0.5 and λ_v = 0.8;
 # the table's λ = 0.7 is the actor's trace factor.
 BARTO_ALPHA, BARTO_BETA, BARTO_LAMBDA_CRITIC = 1000.0, 0.5, 0.8
 
@@ -320,8 +321,7 @@ SETTINGS_NOTE = (
     "(1,000 episodes). Chosen on pilot runs of the single learners only; see `amrls/experiments/cartpole.py`. "
     "'—' in the paper columns: the dissertation prints 'failure' there (λ = 0.1), or gives no number."
 )
-CPU_NOTE = ("CPU times are compiled code (a few million steps per second) against the dissertation's implementation, "
-            "so only their ratios mean anything.")
+CPU_NOTE = "CPU times are compiled code against the dissertation's implementation, so only their ratios mean anything."
 WHY_5_8 = (
     "Why it differs (numbers at the default 50 runs, seed 0). The dissertation gives neither α, γ, ε nor its "
     "traces; under ours every learner that succeeds does so sooner than the dissertation's (median 125–260 "
