@@ -217,3 +217,11 @@ def test_runs_do_not_depend_on_jobs_chunks_or_other_conditions():
                         seed=4, stream=condition_stream(study.key, keys[0]), first_run=2)
     assert np.array_equal(both[keys[0]].steps[2], third.steps[0])
 
+
+def test_random_starts_reach_the_goal_sooner():
+    """``random_start`` (the probe of the module docstring) starts anywhere in the box: shorter episodes."""
+    spec, maps = mc.featurization_conditions()["accumulating α=0.01 (N_t, N_p) = (10, 5)"]
+    kwargs = dict(runs=2, max_episodes=20, episode_cap=mc.EPISODE_CAP, seed=0, stream=1)
+    standard = run_control(spec, "mountain_car", maps, **kwargs)
+    anywhere = run_control(spec, "mountain_car", maps, random_start=True, **kwargs)
+    assert anywhere.steps.mean() < standard.steps.mean()

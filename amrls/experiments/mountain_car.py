@@ -9,20 +9,19 @@ chosen from the text and from the *single-learner* numbers it publishes
   0 on the step that reaches x = 0.5, which ends the episode. γ = 1 (an
   undiscounted minimum-time task, as Sutton & Barto).
 * **Start state**: x ~ U[−0.6, −0.4), v = 0 (Sutton & Barto's and
-  Gymnasium's; the dissertation gives none, and it is the only start the
-  compiled runner offers for this task). The published step counts are in
+  Gymnasium's; the dissertation gives none). The published step counts are in
   fact impossible from these starts: the time-optimal controller needs ≈ 97
   steps on average from them (binned breadth-first search of Eq. 5.4), yet
   Table 5.11's (10, 5) row (first-20 mean 211, first-100 mean 102) implies
   ≈ 75 steps per episode over episodes 21–100, Table 5.12's ≈ 66. Starts
-  spread over the whole state space (optimum ≈ 50 steps) fit: a 10-run probe
-  with the step-at-a-time agent and x ~ U[−1.2, 0.5), v ~ U[−0.07, 0.07)
-  gave success / first-20 / first-100 of 94 / 472 / 185 for (10, 9)
-  (published 95 / 508 / 172), 98 / 260 / 108 for (10, 5) (98 / 211 / 102),
-  89 / 574 / 265 for (5, 9) (89 / 716 / 249). ``run_control`` ignores
-  ``random_start`` for the mountain car (``control_reset`` always calls
-  ``mountain_car_start``); once it honours it, pass it in
-  :func:`_on_mountain_car`.
+  spread over the whole state space (optimum ≈ 50 steps) fit: with
+  ``run_control(..., random_start=True)`` (x ~ U[−1.2, 0.5),
+  v ~ U[−0.07, 0.07)), 10 runs under seed 0 and each condition's own stream,
+  the single learners of Table 5.11 give success / first-20 / first-100 of
+  93 / 463 / 183 for (10, 9) (published 95 / 508 / 172), 98 / 264 / 107 for
+  (10, 5) (98 / 211 / 102) and 90 / 629 / 255 for (5, 9) (89 / 716 / 249), and
+  λ = 0.3, α = 0.1 of Table 5.10 needs 237 steps (245). The reproduced tables
+  keep the standard start; the probe is not part of their outputs.
 * **Features** (§3.4.9): tile coding ``FeatureMap.tiles`` over
   [−1.2, 0.5] × [−0.07, 0.07] with (N_t, N_p) = (10, 9) unless stated — N_t
   tilings, each an N_p × N_p grid displaced by t/N_t of a tile (our tile
@@ -375,9 +374,9 @@ START_NOTE = (
     "needs ≈ 97 steps on average, yet Table 5.11's (10, 5) row (first-20 mean 211, first-100 mean 102) implies ≈ 75 "
     "steps per episode over episodes 21–100 and Table 5.12's ≈ 66 — impossible from these starts. The dissertation "
     "probably started episodes anywhere in the state space (optimum ≈ 50 steps): a 10-run probe with starts uniform "
-    "over [−1.2, 0.5) × [−0.07, 0.07) (step-at-a-time agent, not part of these outputs) gave success / first-20 / "
-    "first-100 of 94 / 472 / 185 for (10, 9) at α = 0.01 against the published 95 / 508 / 172, and 234 steps for "
-    "λ = 0.3, α = 0.1 against 245. The compiled runner cannot start the mountain car at random yet.")
+    "over [−1.2, 0.5) × [−0.07, 0.07) (`run_control` with `random_start=True`, not part of these outputs) gave "
+    "success / first-20 / first-100 of 93 / 463 / 183 for (10, 9) at α = 0.01 against the published 95 / 508 / 172, "
+    "and 237 steps for λ = 0.3, α = 0.1 against 245.")
 
 WHY_5_10 = (
     START_NOTE + " Apart from the level, accumulating traces reproduce the published shape: at α = 0.01 a larger λ "
