@@ -252,7 +252,7 @@ WHY_5_4 = (
 WHY_5_5 = (
     "AMRLS of the three λ values needs about as many steps as its better members (λ = 0.1 and 0.5; with BC up to a "
     "step more) and clearly fewer than λ = 0.8, the pattern of the published table, but the spread between the learners is far smaller: our λ = 0.8 learner "
-    "needs only one or two steps more than λ = 0.1, where the published one needs three times as many (71 steps). "
+    "needs only about two steps more than λ = 0.1, where the published one needs three times as many (71 steps). "
     "With our α = 0.1 the traces are stable at every λ. The dissertation does not give its α; in a side check "
     "(12 runs, 1,500 episodes, not part of this experiment) α = 0.8 with accumulating traces made λ = 0.8 need about "
     "41 steps against 29 for λ = 0.1, so a large step size is one way to the published collapse. Sharing one trace "
