@@ -12,10 +12,12 @@ call.
 
 Random streams
 --------------
-Run ``r`` of a condition draws from child ``r`` of
-``SeedSequence([seed, stream])`` (:func:`amrls.utils.rng.make_states`), where
-the condition's ``stream`` is :func:`condition_stream` of (study key,
-condition label): the first 64 bits of the BLAKE2b hash of both. A
+Run ``r`` of a condition draws from children of ``SeedSequence([seed,
+stream])`` that belong to run ``r`` alone (:func:`amrls.utils.rng.make_states`:
+child ``r``; in the pursuit domain one child per predator and one for the
+environment, :mod:`amrls.runner.pursuit`), where the condition's ``stream``
+is :func:`condition_stream` of (study key, condition label): the first 64
+bits of the BLAKE2b hash of both. A
 condition's runs therefore depend only on the seed, its study, its label and
 its own settings — not on which other conditions its study has, nor on their
 order, nor on ``jobs`` or how its runs are chunked — and two conditions
@@ -117,9 +119,9 @@ class Record:
 class Study:
     """A named set of conditions, each a batch of seeded runs.
 
-    ``conditions()`` builds the ordered mapping label → :data:`RunBatch` when
-    it is needed (so a section's settings are read when the study runs, and
-    nothing is loaded or compiled at import).
+    ``conditions()`` builds the ordered mapping label → :data:`RunBatch` afresh
+    on each call, so a section's settings are read when the study runs (a test
+    can shorten a task by patching them); building it runs and compiles nothing.
     """
 
     key: str
