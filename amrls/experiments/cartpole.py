@@ -23,11 +23,12 @@ learner is the ensemble.
 Settings the dissertation leaves open, chosen once and kept fixed across every
 compared learner (single learners and AMRLS alike):
 
-* γ = 0.95, Barto et al.'s discount (REFERENCES.md); Q (and AC's critic and
-  preferences) initialised to 0, which with the 0/−2 reward is optimistic;
-* α = 0.1, the textbook step size, for every learner (AC(λ): the actor's α);
+* γ = 0.95, the discount of Barto et al.'s ``pole.c``; Q (and the ASE/ACE's
+  weights) initialised to 0, which with the 0/−2 reward is optimistic;
+* α = 0.1, the textbook step size, for every Q(λ) and SARSA(λ) learner;
 * accumulating traces (Barto et al.'s ASE and ACE accumulate their traces),
-  decayed by γλ, dropped below 1e-4, cleared at the start of every episode;
+  decayed by γλ (the ASE/ACE's by λ and λ_v, as in ``pole.c``), dropped below
+  1e-4, cleared at the start of every episode;
 * ε-greedy on the aggregated scores (§5.3.1 "the ε-greedy strategy is
   adopted"), decayed as §2.1.6 asks: ε = 0.01·0.99^episode (0.0037 at
   episode 100, 0.00049 at episode 300). ε > 0 matters: with ε = 0 and the
@@ -36,9 +37,7 @@ compared learner (single learners and AMRLS alike):
   ``barto_ac``, §5.3.1 "Barto et al.'s method is extended") with pole.c's
   constants — actor α = 1000, critic β = 0.5 and λ_v = 0.8 — and the table's
   λ = 0.7 as the actor's trace factor; it votes its most probable action
-  (push right iff w > 0). (The generic ``ac_lambda`` learner with critic step
-  β = ``AC_BETA`` = 0.05 is what the pilot sweep below tuned; it is kept for
-  comparison but not used by the tables.);
+  (push right iff w > 0);
 * weights: accumulative (§3.4.2) for WBC and WMV.
 
 How they were chosen: on pilot sweeps of 10–20 runs of the *single learners
@@ -46,12 +45,8 @@ only* (never of AMRLS), over α ∈ {0.1, 0.2, 0.5}, accumulating/replacing
 traces, and ε ∈ {0, 0.01·0.99^e, 0.05·0.99^e, 0.1·0.99^e, 0.1·0.995^e}, taking
 the setting under which the most single-learner runs succeed (α = 0.1 and
 ε = 0.01·0.99^e: 80–100% of the runs of every SARSA(λ) and Q(λ) learner;
-at α = 0.5 at most half succeed). For the generic AC(λ) β ∈ {0.02, 0.05, 0.1, 0.2,
-0.5} were tried: β = 0.1 (Barto's effective critic step β·(1 − λ_v) =
-0.5·0.2) lets only about half of the AC(λ) runs succeed, β ≤ 0.05 about 90%;
-β = 0.05 is the largest such value. The settings were fixed before any AMRLS
-condition was run (the pilots used seed 0, so they share some random streams
-with the default runs; a selection on them can only favour the single learners).
+at α = 0.5 at most half succeed). The settings were fixed before any AMRLS
+condition was run; a selection on the single learners can only favour them.
 
 Metrics (per run, then mean and population standard deviation over the runs,
 failed runs included):
@@ -69,13 +64,14 @@ failed runs included):
 from __future__ import annotations
 
 import math
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from amrls.ensemble import EnsembleSpec
 from amrls.experiments import plotting as _plotting  # noqa: F401  (selects the Agg backend)
-from amrls.experiments.base import Experiment, Record, Study, mean_std
+from amrls.experiments.base import Experiment, Record, RunBatch, Study, mean_std
 from amrls.features.maps import FeatureMap
 from amrls.learners import LearnerSpec
 from amrls.exploration import ExplorationSpec
@@ -86,7 +82,6 @@ import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
 
 ALPHA = 0.1
 GAMMA = 0.95
-AC_BETA = 0.05
 TRACES = "accumulating"
 EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.01, end=0.0, rate=0.99, schedule="exponential")
 WEIGHTS = WeightSpec("accumulative")
@@ -94,22 +89,21 @@ LAMBDAS = (0.1, 0.5, 0.8)
 ALGORITHM_LAMBDA = 0.7
 MAX_EPISODES = 1_000  # §5.3.1: a run fails after 1,000 failures
 SUCCESS_STEPS = 100_000  # ... and succeeds when an episode lasts 100,000 steps
-RUN_CHUNK = 10
 FAMILIES = {"SARSA(λ)": "sarsa_lambda", "Q(λ)": "q_lambda"}
 
 
 # AC(λ) of Table 5.9 is "Barto et al.'s method extended" (§5.3.1): the ASE/ACE of pole.c, with its own
-# constants (REFERENCES.md): actor α = 1000 on (1 − λ)(y − ½)-scaled traces, critic β = 0.5 and λ_v = 0.8;
+# constants: actor α = 1000 on (1 − λ)(y − ½)-scaled traces, critic β = 0.5 and λ_v = 0.8;
 # the table's λ = 0.7 is the actor's trace factor.
 BARTO_ALPHA, BARTO_BETA, BARTO_LAMBDA_CRITIC = 1000.0, 0.5, 0.8
 
 
 def learner(algorithm: str, lam: float) -> LearnerSpec:
+    """One §5.3.2 learner at trace factor ``lam``: ``barto_ac`` with pole.c's constants, else this module's α."""
     if algorithm == "barto_ac":
         return LearnerSpec("barto_ac", alpha=BARTO_ALPHA, beta=BARTO_BETA, gamma=GAMMA, lam=lam,
                            lam_critic=BARTO_LAMBDA_CRITIC)
-    beta = AC_BETA if algorithm == "ac_lambda" else 0.1  # β is AC's critic step; the others ignore it
-    return LearnerSpec(algorithm, alpha=ALPHA, gamma=GAMMA, lam=lam, beta=beta, traces=TRACES)
+    return LearnerSpec(algorithm, alpha=ALPHA, gamma=GAMMA, lam=lam, traces=TRACES)
 
 
 def ensemble(learners, rule) -> EnsembleSpec:
@@ -135,37 +129,21 @@ def algorithm_conditions() -> dict[str, EnsembleSpec]:
     return conditions
 
 
-def _run_conditions(conditions: dict[str, EnsembleSpec], *, runs, seed, jobs, progress):
-    results = {}
-    for index, (label, spec) in enumerate(conditions.items()):
-        parts = []
-        for first in range(0, runs, RUN_CHUNK):
-            count = min(RUN_CHUNK, runs - first)
-            # Each condition has its own family of streams, so adding a condition never changes another's runs.
-            parts.append(run_control(spec, "cartpole", FeatureMap.boxes(), runs=count, max_episodes=MAX_EPISODES,
-                                     episode_cap=SUCCESS_STEPS, success_steps=SUCCESS_STEPS, seed=seed, stream=index,
-                                     first_run=first, jobs=jobs))
-            if progress:
-                progress(count)
-        results[label] = ControlRecords.concatenate(parts)
-    return results
-
-
-def lambda_study(runs, seed, jobs, progress=None):
-    return _run_conditions(lambda_conditions(), runs=runs, seed=seed, jobs=jobs, progress=progress)
-
-
-def algorithm_study(runs, seed, jobs, progress=None):
-    return _run_conditions(algorithm_conditions(), runs=runs, seed=seed, jobs=jobs, progress=progress)
+def _on_cartpole(conditions: dict[str, EnsembleSpec]) -> dict[str, RunBatch]:
+    """Each ensemble as a batch of §5.3.1 runs: boxes, until 100,000 balanced steps or 1,000 failures."""
+    return {label: partial(run_control, spec, "cartpole", FeatureMap.boxes(), max_episodes=MAX_EPISODES,
+                           episode_cap=SUCCESS_STEPS, success_steps=SUCCESS_STEPS)
+            for label, spec in conditions.items()}
 
 
 STUDIES = {
     "cartpole-lambda": Study("cartpole-lambda", "SARSA(λ) and Q(λ), λ = 0.1/0.5/0.8, alone and as AMRLS with WBC; "
-                             "until 100,000 balanced steps or 1,000 failures", lambda_study),
+                             "until 100,000 balanced steps or 1,000 failures",
+                             lambda: _on_cartpole(lambda_conditions())),
     "cartpole-algorithms": Study("cartpole-algorithms", "AC(λ), Q(λ), SARSA(λ) at λ = 0.7, alone and as AMRLS with "
-                                 "WMV; until 100,000 balanced steps or 1,000 failures", algorithm_study),
+                                 "WMV; until 100,000 balanced steps or 1,000 failures",
+                                 lambda: _on_cartpole(algorithm_conditions())),
 }
-STUDY_SIZES = {"cartpole-lambda": 8, "cartpole-algorithms": 4}  # conditions per study, for progress bars
 
 # --------------------------------------------------------------------------- the dissertation's numbers
 
@@ -343,33 +321,33 @@ SETTINGS_NOTE = (
     "(1,000 episodes). Chosen on pilot runs of the single learners only; see `amrls/experiments/cartpole.py`. "
     "'—' in the paper columns: the dissertation prints 'failure' there (λ = 0.1), or gives no number."
 )
-CPU_NOTE = ("CPU times are compiled code (a few million steps per second) against the dissertation's implementation, "
-            "so only their ratios mean anything.")
+CPU_NOTE = "CPU times are compiled code against the dissertation's implementation, so only their ratios mean anything."
 WHY_5_8 = (
     "Why it differs (numbers at the default 50 runs, seed 0). The dissertation gives neither α, γ, ε nor its "
-    "traces; under ours every learner that succeeds does so sooner than the dissertation's (median 125–260 "
-    "episodes against published means of 400–700), but every condition also has runs that fail (SARSA(λ): 5–8 of "
-    "50, Q(λ): 1–11 of 50). A failed run counts 1,000 episodes and, because its episodes grow to tens of thousands of "
-    "steps before they fail, millions of steps, so a few failed runs dominate our means and make our standard "
-    "deviations larger than the published ones. λ = 0.1, which failed all of the dissertation's runs, learns in most "
-    "of ours (8 and 11 failed runs): it is the slowest learner and fails most often, so its place is reproduced "
-    "but not its total failure — with 162 tabular boxes and optimistic zero values a short trace slows learning "
-    "down without preventing it, and we know of no setting that would make it fail always without being chosen "
-    "for that purpose. AMRLS with Q(λ) has the fewest episodes and steps and fails once in 50 runs, as in the "
-    "dissertation's ordering (the dissertation's AMRLS never failed); AMRLS with SARSA(λ) ties the best learner "
-    "(λ = 0.8) on episodes and failed runs (5 against 6) but needs more steps (its failed runs are long), so it "
-    "is not better than the best λ there. As the dissertation says, AMRLS costs at most about twice a single "
-    "learner's CPU time per run, much less than the three together."
+    "traces; under ours a run that succeeds does so sooner than the dissertation's (a median of 96–217 episodes "
+    "against published means of 400–700), but all conditions save one also have runs that fail (SARSA(λ): 4–12 "
+    "of 50, Q(λ): 0–6 of 50). A failed run counts 1,000 episodes and, because its episodes grow to tens of "
+    "thousands of steps before they fail, up to millions of steps, so a few failed runs dominate our means and "
+    "make our standard deviations larger than the published ones. λ = 0.1, which failed all of the "
+    "dissertation's runs, learns in most of ours (6 and 3 failed runs): its successful runs are the slowest of "
+    "each family (median 216.5 and 195 episodes), but it does not fail most often (SARSA(λ) with λ = 0.8 fails 12 "
+    "runs), so its total failure is not reproduced — with 162 tabular boxes and optimistic zero values a short "
+    "trace slows learning down without preventing it, and we know of no setting that would make it fail always "
+    "without being chosen for that purpose. AMRLS with Q(λ) has the fewest episodes and steps and never fails, "
+    "like the dissertation's AMRLS; AMRLS with SARSA(λ) has the fewest episodes and failed runs of its family "
+    "(4 against 5–12) but the most steps (its failed runs are long), so there it is not better than every "
+    "learner on every measure. AMRLS costs 1.5–2.2 times a single learner's CPU time per run — more than the "
+    "dissertation's 'only a little longer than that of each algorithm' — and less than the three together."
 )
 WHY_5_9 = (
     "Why it differs (numbers at the default 50 runs, seed 0). AC(λ) here is Barto et al.'s ASE/ACE (pole.c's "
     "updates, α = 1000, β = 0.5, λ_v = 0.8, with the table's λ = 0.7 for the actor), but inside AMRLS — and alone, "
     "as the m = 1 case of the same agent — it acts on its decision (push right iff w > 0) with the ensemble's small "
-    "ε, not by sampling its own stochastic policy, and so it fails 30 of 50 runs; the runs it wins it wins fast "
-    "(fewest steps). Q(λ) fails 5 and SARSA(λ) 11 runs. AMRLS (WMV) fails only 4 runs and needs the fewest "
+    "ε, not by sampling its own stochastic policy, and so it fails 28 of 50 runs; the runs it wins it wins fast "
+    "(fewest steps). Q(λ) fails 7 and SARSA(λ) 6 runs. AMRLS (WMV) fails only 5 runs and needs the fewest "
     "episodes on average — the robustness the dissertation claims, though its AMRLS never failed and its AC(λ) "
     "alone needed fewer episodes (159) than AMRLS (237). Failed runs count 1,000 episodes each and dominate our "
-    "means and standard deviations. AMRLS costs about as much CPU time per run as one learner plus a fraction."
+    "means and standard deviations. AMRLS costs about twice a single learner's CPU time per run (1.7–2.5 times)."
 )
 
 EXPERIMENTS = [

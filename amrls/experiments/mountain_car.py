@@ -9,20 +9,19 @@ chosen from the text and from the *single-learner* numbers it publishes
   0 on the step that reaches x = 0.5, which ends the episode. γ = 1 (an
   undiscounted minimum-time task, as Sutton & Barto).
 * **Start state**: x ~ U[−0.6, −0.4), v = 0 (Sutton & Barto's and
-  Gymnasium's; the dissertation gives none, and it is the only start the
-  compiled runner offers for this task). The published step counts are in
+  Gymnasium's; the dissertation gives none). The published step counts are in
   fact impossible from these starts: the time-optimal controller needs ≈ 97
   steps on average from them (binned breadth-first search of Eq. 5.4), yet
   Table 5.11's (10, 5) row (first-20 mean 211, first-100 mean 102) implies
   ≈ 75 steps per episode over episodes 21–100, Table 5.12's ≈ 66. Starts
-  spread over the whole state space (optimum ≈ 50 steps) fit: a 10-run probe
-  with the step-at-a-time agent and x ~ U[−1.2, 0.5), v ~ U[−0.07, 0.07)
-  gave success / first-20 / first-100 of 94 / 472 / 185 for (10, 9)
-  (published 95 / 508 / 172), 98 / 260 / 108 for (10, 5) (98 / 211 / 102),
-  89 / 574 / 265 for (5, 9) (89 / 716 / 249). ``run_control`` ignores
-  ``random_start`` for the mountain car (``control_reset`` always calls
-  ``mountain_car_start``); once it honours it, pass it in
-  :func:`_run_conditions`.
+  spread over the whole state space (optimum ≈ 50 steps) fit: with
+  ``run_control(..., random_start=True)`` (x ~ U[−1.2, 0.5),
+  v ~ U[−0.07, 0.07)), 10 runs under seed 0 and each condition's own stream,
+  the single learners of Table 5.11 give success / first-20 / first-100 of
+  93 / 463 / 183 for (10, 9) (published 95 / 508 / 172), 98 / 264 / 107 for
+  (10, 5) (98 / 211 / 102) and 90 / 629 / 255 for (5, 9) (89 / 716 / 249), and
+  λ = 0.3, α = 0.1 of Table 5.10 needs 237 steps (245). The reproduced tables
+  keep the standard start; the probe is not part of their outputs.
 * **Features** (§3.4.9): tile coding ``FeatureMap.tiles`` over
   [−1.2, 0.5] × [−0.07, 0.07] with (N_t, N_p) = (10, 9) unless stated — N_t
   tilings, each an N_p × N_p grid displaced by t/N_t of a tile (our tile
@@ -86,13 +85,13 @@ deviation too.
 
 from __future__ import annotations
 
-import zlib
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from amrls.ensemble import EnsembleSpec
-from amrls.experiments.base import Experiment, Record, Study, mean_std
+from amrls.experiments.base import Experiment, Record, RunBatch, Study, mean_std
 from amrls.experiments.plotting import learning_curves
 from amrls.features.maps import FeatureMap
 from amrls.learners import LearnerSpec
@@ -109,7 +108,6 @@ SENSITIVITY_TRACES = "replacing"
 TRACE_KINDS = (TRACES, SENSITIVITY_TRACES)
 EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.0)
 WEIGHTS = WeightSpec("accumulative")
-RUN_CHUNK = 10
 
 ALPHAS = (0.01, 0.05, 0.1, 0.15)  # Table 5.10
 LAMBDAS = (0.3, 0.5, 0.8, 0.95)
@@ -134,26 +132,6 @@ def sarsa(lam: float, alpha: float, traces: str = TRACES) -> LearnerSpec:
 
 def ensemble(learners, rule: str = "wmv") -> EnsembleSpec:
     return EnsembleSpec(tuple(learners), rule=rule, weights=WEIGHTS, exploration=EXPLORATION)
-
-
-def _stream(study: str, label: str) -> int:
-    """A condition's random stream, fixed by its name: adding or reordering conditions changes no other's runs."""
-    return zlib.crc32(f"mountain-car/{study}/{label}".encode())
-
-
-def _run_conditions(study: str, conditions: dict[str, tuple[EnsembleSpec, object]], *, runs, seed, jobs, progress):
-    results = {}
-    for label, (spec, maps) in conditions.items():
-        parts = []
-        for first in range(0, runs, RUN_CHUNK):
-            count = min(RUN_CHUNK, runs - first)
-            parts.append(run_control(spec, "mountain_car", maps, runs=count, max_episodes=EPISODES,
-                                     episode_cap=EPISODE_CAP, seed=seed, stream=_stream(study, label),
-                                     first_run=first, jobs=jobs))
-            if progress:
-                progress(count)
-        results[label] = ControlRecords.concatenate(parts)
-    return results
 
 
 # --------------------------------------------------------------------------- conditions
@@ -208,34 +186,23 @@ def featurization_conditions() -> dict[str, tuple[EnsembleSpec, object]]:
     return conditions
 
 
-def alpha_lambda_study(runs, seed, jobs, progress=None):
-    return _run_conditions("alpha-lambda", alpha_lambda_conditions(), runs=runs, seed=seed, jobs=jobs,
-                           progress=progress)
-
-
-def lambda_study(runs, seed, jobs, progress=None):
-    return _run_conditions("lambda", lambda_conditions(), runs=runs, seed=seed, jobs=jobs, progress=progress)
-
-
-def featurization_study(runs, seed, jobs, progress=None):
-    return _run_conditions("featurization", featurization_conditions(), runs=runs, seed=seed, jobs=jobs,
-                           progress=progress)
+def _on_mountain_car(conditions: dict[str, tuple[EnsembleSpec, object]]) -> dict[str, RunBatch]:
+    """Each (ensemble, feature map(s)) as a batch of runs of :data:`EPISODES` episodes capped at :data:`EPISODE_CAP`."""
+    return {label: partial(run_control, spec, "mountain_car", maps, max_episodes=EPISODES, episode_cap=EPISODE_CAP)
+            for label, (spec, maps) in conditions.items()}
 
 
 STUDIES = {
     "mc-alpha-lambda": Study("mc-alpha-lambda", "SARSA(λ) for α ∈ {0.01, 0.05, 0.1, 0.15} × λ ∈ {0.3, 0.5, 0.8, "
                              "0.95}, tiles (10, 9), accumulating and replacing traces; 100 episodes",
-                             alpha_lambda_study, default_runs=50),
+                             lambda: _on_mountain_car(alpha_lambda_conditions()), default_runs=50),
     "mc-lambda": Study("mc-lambda", "AMRLS (WBC, WMV, WQV) of SARSA(λ = 0.3, 0.5, 0.8) at α = 0.01 and each "
-                       "learner alone, both trace kinds; 100 episodes", lambda_study, default_runs=30),
+                       "learner alone, both trace kinds; 100 episodes",
+                       lambda: _on_mountain_car(lambda_conditions()), default_runs=30),
     "mc-featurization": Study("mc-featurization", "SARSA(0.8) with tilings (10, 9), (10, 5), (5, 9) and their "
                               "AMRLS (WMV, WBC) at α = 0.01, 0.05, 0.15, both trace kinds; 100 episodes",
-                              featurization_study, default_runs=30),
+                              lambda: _on_mountain_car(featurization_conditions()), default_runs=30),
 }
-STUDY_SIZES = {"mc-alpha-lambda": len(TRACE_KINDS) * len(LAMBDAS) * len(ALPHAS),
-               "mc-lambda": len(TRACE_KINDS) * (len(LAMBDA_RULES) + len(ENSEMBLE_LAMBDAS)),
-               "mc-featurization": len(TRACE_KINDS) * len(FEATURIZATION_ALPHAS) * (len(FEATURIZATION_RULES)
-                                                                                   + len(TILINGS))}
 
 # --------------------------------------------------------------------------- the dissertation's numbers
 
@@ -407,9 +374,9 @@ START_NOTE = (
     "needs ≈ 97 steps on average, yet Table 5.11's (10, 5) row (first-20 mean 211, first-100 mean 102) implies ≈ 75 "
     "steps per episode over episodes 21–100 and Table 5.12's ≈ 66 — impossible from these starts. The dissertation "
     "probably started episodes anywhere in the state space (optimum ≈ 50 steps): a 10-run probe with starts uniform "
-    "over [−1.2, 0.5) × [−0.07, 0.07) (step-at-a-time agent, not part of these outputs) gave success / first-20 / "
-    "first-100 of 94 / 472 / 185 for (10, 9) at α = 0.01 against the published 95 / 508 / 172, and 234 steps for "
-    "λ = 0.3, α = 0.1 against 245. The compiled runner cannot start the mountain car at random yet.")
+    "over [−1.2, 0.5) × [−0.07, 0.07) (`run_control` with `random_start=True`, not part of these outputs) gave "
+    "success / first-20 / first-100 of 93 / 463 / 183 for (10, 9) at α = 0.01 against the published 95 / 508 / 172, "
+    "and 237 steps for λ = 0.3, α = 0.1 against 245.")
 
 WHY_5_10 = (
     START_NOTE + " Apart from the level, accumulating traces reproduce the published shape: at α = 0.01 a larger λ "
