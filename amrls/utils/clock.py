@@ -6,6 +6,12 @@ inside a parallel function (objmode: "missing Environment" on reload; ctypes:
 which the process has already loaded. The pointer to the ``timespec`` is
 passed as a pointer-sized integer, which is how the x86-64 and AArch64 calling
 conventions pass a pointer anyway.
+
+With the JIT disabled (``NUMBA_DISABLE_JIT=1``) the body would run as Python,
+where "calling" the external function only builds a numba type signature:
+libc is never called and the clock reads 0 for ever. :func:`thread_cpu_time`
+is then a twin over Python's ``time.thread_time``, the same clock
+(``CLOCK_THREAD_CPUTIME_ID`` on Linux).
 """
 
 from __future__ import annotations
@@ -17,6 +23,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, types
 
+from amrls.utils.jit import JIT_DISABLED
+
 _clock_gettime = types.ExternalFunction("clock_gettime", types.int32(types.int32, types.intp))
 _THREAD_CLOCK = getattr(time, "CLOCK_THREAD_CPUTIME_ID", 3)
 
@@ -27,6 +35,13 @@ def thread_cpu_time() -> float:
     timespec = np.zeros(2, dtype=np.int64)  # struct timespec {time_t tv_sec; long tv_nsec;}
     _clock_gettime(_THREAD_CLOCK, timespec.ctypes.data)
     return timespec[0] + 1e-9 * timespec[1]
+
+
+if JIT_DISABLED:
+
+    def thread_cpu_time() -> float:  # noqa: F811 (the pure-Python twin, see the module docstring)
+        """Seconds of CPU time this thread has used (``time.thread_time``)."""
+        return time.thread_time()
 
 
 class Rates(NamedTuple):

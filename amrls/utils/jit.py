@@ -9,15 +9,36 @@ a selection step went from ~130 ns to ~24 ns without it.
 
 :func:`flat_view` gives a kernel the 1-D view of a C-contiguous array that
 the sparse trace lists index (``amrls.learners.kernels``).
+
+Without the JIT
+---------------
+With ``NUMBA_DISABLE_JIT=1`` numba's decorators return the plain Python
+functions, so the kernels can be stepped through in a debugger. Two things in
+this package do not run as plain Python and get a pure-Python twin, chosen
+once at import (numba reads the variable at import, too): :func:`flat_view`,
+a numba intrinsic (code generation only), and
+``amrls.utils.clock.thread_cpu_time``, which calls libc through a numba
+external function. With the JIT on, the names are bound to the compiled
+objects themselves, so the switch costs the compiled path nothing. Kernels
+whose integer arithmetic wraps around on purpose say so
+(``@kernel(wraparound=True)``), so that NumPy does not warn about it.
 """
 
-from numba import njit, types
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from numba import config, njit, types
 from numba.core.imputils import impl_ret_borrowed
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
+#: True when numba runs every decorated function as plain Python (``NUMBA_DISABLE_JIT=1``).
+JIT_DISABLED = bool(config.DISABLE_JIT)
 
-def kernel(fn=None, *, inline="never"):
+
+def kernel(fn=None, *, inline="never", wraparound=False):
     """Compile ``fn`` as a cached, non-allocating, reference-count-free numba kernel.
 
     ``@kernel(inline="always")`` marks the small kernels of the per-step path
@@ -25,14 +46,34 @@ def kernel(fn=None, *, inline="never"):
     IR into each caller, which removes the call (arguments are passed as
     exploded array headers, dozens of words per call) and lets LLVM optimise
     across them. It costs compile time, so only the hot path uses it.
+
+    ``wraparound=True`` marks a kernel whose unsigned integer arithmetic is
+    modulo 2**64 on purpose (the random streams, the feature hashes). Compiled
+    code wraps silently; NumPy's uint64 scalars, which the kernel computes with
+    when the JIT is disabled, wrap to the same numbers but warn "overflow
+    encountered", so the pure-Python kernel runs with that warning switched
+    off. Compiled, the flag changes nothing.
     """
     if fn is None:
-        return lambda f: kernel(f, inline=inline)
+        return lambda f: kernel(f, inline=inline, wraparound=wraparound)
+    if JIT_DISABLED:
+        return _ignoring_overflow(fn) if wraparound else fn
     return njit(cache=True, _nrt=False, error_model="numpy", inline=inline)(fn)
 
 
+def _ignoring_overflow(fn):
+    """``fn`` run under ``np.errstate(over="ignore")`` (pure Python only: see :func:`kernel`)."""
+
+    @functools.wraps(fn)
+    def wrapped(*args):
+        with np.errstate(over="ignore"):
+            return fn(*args)
+
+    return wrapped
+
+
 @intrinsic
-def flat_view(typingctx, array):
+def _flat_view_compiled(typingctx, array):
     """``array.reshape(array.size)`` for a C-contiguous array, without numba's reshape helper.
 
     numba lowers ``reshape`` to a call into its C helper library (about 15 ns
@@ -52,3 +93,27 @@ def flat_view(typingctx, array):
         return impl_ret_borrowed(context, builder, view_type, view._getvalue())
 
     return view_type(array), codegen
+
+
+def _flat_view_python(array):
+    """The pure-Python :func:`flat_view`: the 1-D view of the same memory (never a copy).
+
+    The compiled intrinsic accepts only arrays numba types as C-contiguous
+    (anything else fails to compile); here the same rule is checked on the
+    array itself, since ``reshape`` would silently copy a non-contiguous one
+    and the kernel's writes would be lost.
+    """
+    if not isinstance(array, np.ndarray) or not array.flags.c_contiguous:
+        raise TypeError(f"flat_view needs a C-contiguous NumPy array, got {_describe(array)}")
+    return array.reshape(array.size)
+
+
+def _describe(value):
+    if isinstance(value, np.ndarray):
+        return f"a non-contiguous array of shape {value.shape}"
+    return type(value).__name__
+
+
+#: ``array.reshape(array.size)`` for a C-contiguous array: the compiled intrinsic, or
+#: its pure-Python twin when the JIT is disabled.
+flat_view = _flat_view_python if JIT_DISABLED else _flat_view_compiled
