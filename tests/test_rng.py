@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -102,3 +104,48 @@ def test_randint_covers_its_range_uniformly():
     values = np.array([randint(state, 5) for _ in range(10_000)])
     assert values.min() == 0 and values.max() == 4
     assert np.bincount(values, minlength=5) / 10_000 == pytest.approx([0.2] * 5, abs=0.02)
+
+
+MASK64 = 2**64 - 1
+
+
+def xoshiro256starstar(s):
+    """Blackman & Vigna's xoshiro256** on Python integers (exact, masked to 64 bits): the reference stream."""
+    def rotl(x, k):
+        return ((x << k) | (x >> (64 - k))) & MASK64
+
+    result = rotl(s[1] * 5 & MASK64, 7) * 9 & MASK64
+    t = s[1] << 17 & MASK64
+    s[2] ^= s[0]
+    s[3] ^= s[1]
+    s[1] ^= s[2]
+    s[0] ^= s[3]
+    s[2] ^= t
+    s[3] = rotl(s[3], 45)
+    return result
+
+
+def test_the_reference_gives_the_published_first_words():
+    state = [1, 2, 3, 4]
+    assert [xoshiro256starstar(state) for _ in range(4)] == [11520, 0, 1509978240, 1215971899390074240]
+
+
+@pytest.mark.parametrize("words", [[1, 2, 3, 4], [MASK64, 2**63 + 1, 0x9E3779B97F4A7C15, 1],
+                                   [int(w) for w in make_states(2**63 + 11, 1)[0]]])
+def test_next_u64_is_xoshiro256starstar_bit_for_bit(words):
+    # The wrapping 64-bit products must give the same words compiled and in pure Python
+    # (NUMBA_DISABLE_JIT=1, where they are NumPy uint64 scalars), and without overflow warnings.
+    state, reference = np.array(words, dtype=np.uint64), list(words)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        drawn = [int(next_u64(state)) for _ in range(500)]
+    assert drawn == [xoshiro256starstar(reference) for _ in range(500)]
+    assert [int(w) for w in state] == reference
+
+
+def test_uniform_and_randint_are_the_top_bits_of_the_stream():
+    words = [int(w) for w in make_states(4, 1)[0]]
+    state, reference = np.array(words, dtype=np.uint64), list(words)
+    for _ in range(200):
+        assert uniform(state) == (xoshiro256starstar(reference) >> 11) * 2.0**-53
+        assert randint(state, 7) == int((xoshiro256starstar(reference) >> 11) * 2.0**-53 * 7)

@@ -245,7 +245,7 @@ def tile_code(obs, low, high, n_tilings, n_partitions, out):
     return n_tilings
 
 
-@kernel
+@kernel(wraparound=True)
 def _mix64(z):
     """splitmix64's finaliser: a bijection on 64-bit words in which every input bit flips about half the output bits."""
     z = (z ^ (z >> np.uint64(30))) * _MIX1
@@ -253,7 +253,7 @@ def _mix64(z):
     return z ^ (z >> np.uint64(31))
 
 
-@kernel
+@kernel(wraparound=True)
 def fibonacci_hash(key, table_size):
     """The multiplicative mapping of §5.5.1, ``H(K) = fix(m · ((F/w)·K mod 1))``, into ``0 .. m−1``.
 
@@ -265,7 +265,7 @@ def fibonacci_hash(key, table_size):
     return np.int64((fraction * np.uint64(table_size)) >> np.uint64(32))
 
 
-@kernel
+@kernel(wraparound=True)
 def hash_tile(tiling, obs, scale, n_tilings):
     """The 64-bit key of the tile of tiling ``tiling`` that contains ``obs`` (tiles3's coordinates).
 
@@ -293,7 +293,7 @@ def _tile_quantum(value, scale, n_tilings):
     return np.int64(v)
 
 
-@kernel
+@kernel(wraparound=True)
 def hashed_tiles(obs, scale, n_tilings, table_size, out):
     """Hashed tile coding in the style of Sutton's tiles3: a CMAC with hash coding (§2.2.3).
 

@@ -55,7 +55,7 @@ def _hashmix(value, hash_const, multiplier):
     return value ^ (value >> np.uint64(_XSHIFT)), hash_const
 
 
-@kernel
+@kernel(wraparound=True)
 def _mix(x, y):
     """SeedSequence's ``mix`` of two 32-bit words held in uint64."""
     result = (np.uint64(_MIX_MULT_L) * x - np.uint64(_MIX_MULT_R) * y) & np.uint64(_MASK32)
@@ -120,7 +120,7 @@ def _rotl(x, k):
     return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
 
 
-@kernel
+@kernel(wraparound=True)
 def next_u64(state):
     """Advance one xoshiro256** stream (a length-4 uint64 view) and return 64 bits."""
     s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
