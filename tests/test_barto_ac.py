@@ -32,6 +32,7 @@ from amrls.exploration.rules import (
     sample_action,
 )
 from amrls.runner.control import run_control
+from amrls.utils.jit import JIT_DISABLED
 from amrls.utils.rng import make_states
 
 ACTOR, CRITIC = k.BARTO_ACTOR_ROW, 2  # rows of w and v for two actions
@@ -341,6 +342,8 @@ def test_proportional_sampling():
 # ---------------------------------------------------------------------------------------------
 
 
+@pytest.mark.skipif(JIT_DISABLED, reason="NUMBA_DISABLE_JIT=1: 6 runs of up to 100,000 cart-pole steps take "
+                                         "seconds compiled and about 8 minutes in pure Python")
 def test_barto_ac_learns_to_balance_the_pole():
     # Barto's ASE/ACE, sampling from its own stochastic policy (wap + proportional), on the
     # 162 boxes; the dissertation's cart-pole (failure reward −2, start at 0). Success: the
