@@ -267,6 +267,15 @@ def bench(runs, quick):
     bench_main(runs=runs, quick=quick)
 
 
+@cli.command("clear-cache")
+def clear_cache():
+    """Delete numba's cached kernels of amrls (stale after a kernel is edited); the next run recompiles."""
+    from amrls.utils.jit import clear_cache as clear
+
+    removed = clear()
+    click.echo(f"removed {len(removed)} numba cache file{'' if len(removed) == 1 else 's'}")
+
+
 def main(argv=None) -> int:
     """Entry point: exits 2 with one line for every bad input, never a traceback.
 

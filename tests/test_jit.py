@@ -1,4 +1,4 @@
-"""``amrls.utils.jit``: the kernels' pure-Python twins without the JIT.
+"""``amrls.utils.jit``: the kernels' pure-Python twins without the JIT, and ``clear_cache``.
 
 The twins are chosen at import, so each mode is tested in the process that
 runs in it (CI runs these tests once compiled and once with
@@ -8,6 +8,7 @@ that the plain ``python -m pytest`` checks the switch too.
 
 from __future__ import annotations
 
+import importlib
 import os
 import subprocess
 import sys
@@ -16,11 +17,13 @@ import textwrap
 import numba
 import numpy as np
 import pytest
+from numba.core import caching
 
+from amrls.cli import main
 from amrls.utils import jit
-from amrls.utils.jit import JIT_DISABLED, flat_view, kernel
+from amrls.utils.jit import JIT_DISABLED, clear_cache, flat_view, kernel, numba_cache_subfolder
 
-needs_jit = pytest.mark.skipif(JIT_DISABLED, reason="NUMBA_DISABLE_JIT=1: checks numba's compiled objects")
+needs_jit = pytest.mark.skipif(JIT_DISABLED, reason="NUMBA_DISABLE_JIT=1: checks numba's compiled objects or cache")
 only_without_jit = pytest.mark.skipif(not JIT_DISABLED, reason="checks the pure-Python twins (NUMBA_DISABLE_JIT=1)")
 
 
@@ -105,3 +108,106 @@ def test_a_process_without_the_jit_uses_the_twins():
     done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["1.0", "True"]
+
+
+# -- clear_cache --------------------------------------------------------------------------------------------
+
+def _touch(path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(b"")
+    return path
+
+
+def _fake_package(root):
+    """A package of two folders with in-tree numba files, and a NUMBA_CACHE_DIR holding its files and others'."""
+    package, cache = root / "pkg", root / "cache"
+    _touch(package / "__init__.py")
+    _touch(package / "sub" / "mod.py")
+    numba_files = {
+        _touch(package / "__pycache__" / "__init__.f-10.py311.nbi"),
+        _touch(package / "__pycache__" / "__init__.f-10.py311.1.nbc"),
+        _touch(package / "sub" / "__pycache__" / "mod.g-3.py311.nbi"),
+        _touch(cache / numba_cache_subfolder(package / "sub") / "mod.g-3.py311.1.nbc"),
+    }
+    kept = {
+        _touch(package / "__pycache__" / "__init__.cpython-311.pyc"),
+        _touch(package / "sub" / "notes.nbi.txt"),
+        _touch(cache / numba_cache_subfolder(root / "elsewhere" / "sub") / "other.h-1.py311.nbi"),
+    }
+    return package, cache, numba_files, kept
+
+
+def test_clear_cache_removes_the_packages_numba_files_and_nothing_else(tmp_path):
+    package, cache, numba_files, kept = _fake_package(tmp_path)
+    removed = clear_cache(package, cache)
+    assert set(removed) == numba_files and len(removed) == len(numba_files)
+    assert not any(path.exists() for path in numba_files)
+    assert all(path.exists() for path in kept)
+    assert clear_cache(package, cache) == []  # nothing left to remove
+
+
+def test_clear_cache_defaults_to_the_package_and_numba_cache_dir(tmp_path, monkeypatch):
+    package, cache, numba_files, kept = _fake_package(tmp_path)
+    monkeypatch.setattr(jit, "PACKAGE_DIR", package)
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(cache))
+    assert set(clear_cache()) == numba_files
+    assert all(path.exists() for path in kept)
+
+
+def test_clear_cache_without_a_cache_dir_clears_the_pycache_folders(tmp_path, monkeypatch):
+    package, cache, numba_files, _ = _fake_package(tmp_path)
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")  # NUMBA_CACHE_DIR unset
+    assert set(clear_cache(package)) == {path for path in numba_files if cache not in path.parents}
+
+
+def test_clear_cache_of_a_missing_folder_is_one_clear_error(tmp_path):
+    with pytest.raises(ValueError, match="cannot clear the numba cache of .*missing: no such folder"):
+        clear_cache(tmp_path / "missing")
+
+
+def test_the_cli_reports_how_many_files_it_removed(tmp_path, monkeypatch, capsys):
+    package, cache, numba_files, _ = _fake_package(tmp_path)
+    monkeypatch.setattr(jit, "PACKAGE_DIR", package)
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(cache))
+    assert main(["clear-cache"]) == 0
+    assert capsys.readouterr().out == f"removed {len(numba_files)} numba cache files\n"
+    assert main(["clear-cache"]) == 0
+    assert capsys.readouterr().out == "removed 0 numba cache files\n"
+
+
+@needs_jit
+@pytest.mark.parametrize("with_cache_dir", [False, True])
+def test_clear_cache_removes_what_numba_itself_wrote(tmp_path, monkeypatch, with_cache_dir):
+    """A real cached kernel in a temporary package: every file numba writes, in either place, is removed."""
+    name = f"tmp_kernels_{with_cache_dir}"
+    package = tmp_path / name
+    _touch(package / "__init__.py")
+    (package / "double.py").write_text(textwrap.dedent("""
+        from amrls.utils.jit import kernel
+
+        @kernel
+        def double(x):
+            return 2 * x
+    """))
+    cache = tmp_path / "numba-cache"
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(cache) if with_cache_dir else "")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    importlib.invalidate_caches()
+    try:
+        module = importlib.import_module(f"{name}.double")
+        assert module.double(21) == 42
+        written_in = cache / numba_cache_subfolder(package) if with_cache_dir else package / "__pycache__"
+        assert os.path.samefile(module.double._cache._cache_path, written_in)  # where numba's own locator put it
+    finally:
+        sys.modules.pop(f"{name}.double", None)
+        sys.modules.pop(name, None)
+    written = {p for p in written_in.iterdir() if p.suffix in (".nbi", ".nbc")}
+    assert {p.suffix for p in written} == {".nbi", ".nbc"}
+    assert set(clear_cache(package)) == written
+    assert not any(p.suffix in (".nbi", ".nbc") for p in written_in.iterdir())
+
+
+def test_the_cache_subfolder_is_numbas_rule(tmp_path):
+    # numba's private rule, checked here so that a numba release that changes it fails this test.
+    module = tmp_path / "a" / "b" / "module.py"
+    assert numba_cache_subfolder(module.parent) == caching._CacheLocator.get_suitable_cache_subpath(str(module))

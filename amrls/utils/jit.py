@@ -8,7 +8,8 @@ arguments otherwise pays an atomic incref/decref per array: measured here,
 a selection step went from ~130 ns to ~24 ns without it.
 
 :func:`flat_view` gives a kernel the 1-D view of a C-contiguous array that
-the sparse trace lists index (``amrls.learners.kernels``).
+the sparse trace lists index (``amrls.learners.kernels``); :func:`clear_cache`
+deletes the package's compiled kernels from numba's on-disk cache.
 
 Without the JIT
 ---------------
@@ -27,12 +28,20 @@ whose integer arithmetic wraps around on purpose say so
 from __future__ import annotations
 
 import functools
+import hashlib
+import os
+from pathlib import Path
 
 import numpy as np
 from numba import config, njit, types
 from numba.core.imputils import impl_ret_borrowed
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
+
+#: The folder of the ``amrls`` package, whose kernels :func:`clear_cache` removes.
+PACKAGE_DIR = Path(os.path.abspath(__file__)).parent.parent
+#: numba's cache files: an index per source file and function, and its machine code.
+CACHE_SUFFIXES = (".nbi", ".nbc")
 
 #: True when numba runs every decorated function as plain Python (``NUMBA_DISABLE_JIT=1``).
 JIT_DISABLED = bool(config.DISABLE_JIT)
@@ -117,3 +126,57 @@ def _describe(value):
 #: ``array.reshape(array.size)`` for a C-contiguous array: the compiled intrinsic, or
 #: its pure-Python twin when the JIT is disabled.
 flat_view = _flat_view_python if JIT_DISABLED else _flat_view_compiled
+
+
+def clear_cache(package_dir=None, cache_dir=None) -> list[Path]:
+    """Delete numba's cached machine code of the kernels under ``package_dir``; return the files removed.
+
+    Why it is needed: numba checks a cached function only against the
+    timestamp of its *own* source file, so a cached kernel keeps the old
+    machine code of a kernel it calls from another module after that one is
+    edited. The next run compiles every kernel afresh, once.
+
+    Where numba writes the cache (``numba/core/caching.py``): with
+    ``NUMBA_CACHE_DIR`` set, for a source folder ``F`` into
+    ``$NUMBA_CACHE_DIR/<name of F>_<sha1 of F's absolute path>``, otherwise into
+    ``F/__pycache__``. Both places are cleared, since files from before the
+    variable was set stay valid for a later run without it. (numba falls back
+    to a user-wide folder only when ``__pycache__`` is not writable; a package
+    one cannot write to cannot have been edited, and numba discards entries
+    from another numba version itself.)
+
+    ``package_dir`` defaults to the ``amrls`` package (:data:`PACKAGE_DIR`),
+    ``cache_dir`` to numba's ``NUMBA_CACHE_DIR`` (none when unset). Only the
+    ``*.nbi`` / ``*.nbc`` files of the package's own folders are removed:
+    Python's ``.pyc`` files, and numba's cache of any other code, stay.
+    """
+    package_dir = PACKAGE_DIR if package_dir is None else Path(package_dir)
+    if not package_dir.is_dir():
+        raise ValueError(f"cannot clear the numba cache of {package_dir}: no such folder")
+    if cache_dir is None:
+        cache_dir = config.CACHE_DIR or None
+    locations = []
+    for folder, subfolders, _ in os.walk(os.path.abspath(package_dir)):
+        subfolders[:] = sorted(d for d in subfolders if d != "__pycache__")
+        locations.append(Path(folder, "__pycache__"))
+        if cache_dir:
+            locations.append(Path(cache_dir, numba_cache_subfolder(folder)))
+    removed = []
+    for location in locations:
+        if location.is_dir():
+            for path in sorted(location.iterdir()):
+                if path.suffix in CACHE_SUFFIXES and path.is_file():
+                    path.unlink()
+                    removed.append(path)
+    return removed
+
+
+def numba_cache_subfolder(folder) -> str:
+    """The folder under ``NUMBA_CACHE_DIR`` that holds the cache of the sources in ``folder``.
+
+    numba's rule (``_CacheLocator.get_suitable_cache_subpath``): the folder's
+    name, ``_``, and the SHA-1 of its absolute path, which keeps the path short
+    and still tells folders of the same name apart.
+    """
+    folder = os.path.abspath(folder)
+    return f"{os.path.basename(folder)}_{hashlib.sha1(folder.encode()).hexdigest()}"
