@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import runpy
 import subprocess
 import sys
 import textwrap
@@ -19,10 +20,12 @@ import numpy as np
 import pytest
 from numba.core import caching
 
+import amrls
 from amrls.cli import main
 from amrls.utils import jit
 from amrls.utils.jit import JIT_DISABLED, clear_cache, flat_view, kernel, numba_cache_subfolder
 
+TESTS = os.path.dirname(os.path.abspath(__file__))
 needs_jit = pytest.mark.skipif(JIT_DISABLED, reason="NUMBA_DISABLE_JIT=1: checks numba's compiled objects or cache")
 only_without_jit = pytest.mark.skipif(not JIT_DISABLED, reason="checks the pure-Python twins (NUMBA_DISABLE_JIT=1)")
 
@@ -104,10 +107,31 @@ def test_a_process_without_the_jit_uses_the_twins():
         sum(i * i for i in range(300_000))
         print(a[1, 1], clock.thread_cpu_time() > start)
     """)
-    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
-    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
+    done = _without_jit(["-c", script])
     assert done.stdout.split() == ["1.0", "True"]
+
+
+@needs_jit
+def test_the_pure_python_kernels_make_the_compiled_records(tmp_path):
+    """Every runner, learner kind, feature map and the random streams: same numbers with and without the JIT."""
+    tiny_runs = os.path.join(TESTS, "_tiny_runs.py")
+    _without_jit([tiny_runs, str(tmp_path / "records.npz")])
+    compiled = runpy.run_path(tiny_runs)["records"]()
+    with np.load(tmp_path / "records.npz") as pure_python:
+        assert sorted(pure_python.files) == sorted(compiled)
+        for name, value in compiled.items():
+            np.testing.assert_array_equal(pure_python[name], value, err_msg=name)
+            assert pure_python[name].dtype == value.dtype, name
+
+
+def _without_jit(args):
+    """Run ``python ARGS`` with ``NUMBA_DISABLE_JIT=1`` on this process's copy of amrls; fail on an error."""
+    source_root = os.path.dirname(os.path.dirname(os.path.abspath(amrls.__file__)))
+    path = os.pathsep.join(filter(None, [source_root, os.environ.get("PYTHONPATH")]))
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1", "PYTHONPATH": path}
+    done = subprocess.run([sys.executable, *args], env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return done
 
 
 # -- clear_cache --------------------------------------------------------------------------------------------
