@@ -26,7 +26,12 @@ from amrls.utils import jit
 from amrls.utils.jit import JIT_DISABLED, clear_cache, flat_view, kernel, numba_cache_subfolder
 
 TESTS = os.path.dirname(os.path.abspath(__file__))
-needs_jit = pytest.mark.skipif(JIT_DISABLED, reason="NUMBA_DISABLE_JIT=1: checks numba's compiled objects or cache")
+
+
+def needs_jit(why):
+    return pytest.mark.skipif(JIT_DISABLED, reason=f"NUMBA_DISABLE_JIT=1: {why}")
+
+
 only_without_jit = pytest.mark.skipif(not JIT_DISABLED, reason="checks the pure-Python twins (NUMBA_DISABLE_JIT=1)")
 
 
@@ -54,7 +59,7 @@ def test_flat_view_refuses_a_non_contiguous_array():
     assert not a.any()
 
 
-@needs_jit
+@needs_jit("checks the compiled objects")
 def test_with_the_jit_the_names_are_the_compiled_objects():
     assert flat_view is jit._flat_view_compiled
 
@@ -111,7 +116,7 @@ def test_a_process_without_the_jit_uses_the_twins():
     assert done.stdout.split() == ["1.0", "True"]
 
 
-@needs_jit
+@needs_jit("compares with compiled records, which this process cannot make")
 def test_the_pure_python_kernels_make_the_compiled_records(tmp_path):
     """Every runner, learner kind, feature map and the random streams: same numbers with and without the JIT."""
     tiny_runs = os.path.join(TESTS, "_tiny_runs.py")
@@ -199,7 +204,7 @@ def test_the_cli_reports_how_many_files_it_removed(tmp_path, monkeypatch, capsys
     assert capsys.readouterr().out == "removed 0 numba cache files\n"
 
 
-@needs_jit
+@needs_jit("numba writes no cache without the JIT")
 @pytest.mark.parametrize("with_cache_dir", [False, True])
 def test_clear_cache_removes_what_numba_itself_wrote(tmp_path, monkeypatch, with_cache_dir):
     """A real cached kernel in a temporary package: every file numba writes, in either place, is removed."""
