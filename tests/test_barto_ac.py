@@ -342,8 +342,8 @@ def test_proportional_sampling():
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.skipif(JIT_DISABLED, reason="NUMBA_DISABLE_JIT=1: 6 runs of up to 100,000 cart-pole steps take "
-                                         "seconds compiled and about 8 minutes in pure Python")
+@pytest.mark.skipif(JIT_DISABLED, reason="NUMBA_DISABLE_JIT=1: 6 cart-pole runs to a 100,000-step episode "
+                                         "take about 8 minutes in pure Python")
 def test_barto_ac_learns_to_balance_the_pole():
     # Barto's ASE/ACE, sampling from its own stochastic policy (wap + proportional), on the
     # 162 boxes; the dissertation's cart-pole (failure reward −2, start at 0). Success: the
