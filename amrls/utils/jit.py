@@ -8,16 +8,46 @@ arguments otherwise pays an atomic incref/decref per array: measured here,
 a selection step went from ~130 ns to ~24 ns without it.
 
 :func:`flat_view` gives a kernel the 1-D view of a C-contiguous array that
-the sparse trace lists index (``amrls.learners.kernels``).
+the sparse trace lists index (``amrls.learners.kernels``); :func:`clear_cache`
+deletes the package's compiled kernels from numba's on-disk cache.
+
+Without the JIT
+---------------
+With ``NUMBA_DISABLE_JIT=1`` numba's decorators return the plain Python
+functions, so the kernels can be stepped through in a debugger. Two things in
+this package do not run as plain Python and get a pure-Python twin, chosen
+once at import (numba reads the variable at import, too): :func:`flat_view`,
+a numba intrinsic (code generation only), and
+``amrls.utils.clock.thread_cpu_time``, which calls libc through a numba
+external function. With the JIT on, the names are bound to the compiled
+objects themselves, so the switch costs the compiled path nothing. Kernels
+whose integer arithmetic wraps around on purpose say so
+(``@kernel(wraparound=True)``), so that NumPy does not warn about it.
 """
 
-from numba import njit, types
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+from numba import config, njit, types
 from numba.core.imputils import impl_ret_borrowed
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
+#: The folder of the ``amrls`` package, whose kernels :func:`clear_cache` removes.
+PACKAGE_DIR = Path(os.path.abspath(__file__)).parent.parent
+#: numba's cache files: an index per source file and function, and its machine code.
+CACHE_SUFFIXES = (".nbi", ".nbc")
 
-def kernel(fn=None, *, inline="never"):
+#: True when numba runs every decorated function as plain Python (``NUMBA_DISABLE_JIT=1``).
+JIT_DISABLED = bool(config.DISABLE_JIT)
+
+
+def kernel(fn=None, *, inline="never", wraparound=False):
     """Compile ``fn`` as a cached, non-allocating, reference-count-free numba kernel.
 
     ``@kernel(inline="always")`` marks the small kernels of the per-step path
@@ -25,14 +55,34 @@ def kernel(fn=None, *, inline="never"):
     IR into each caller, which removes the call (arguments are passed as
     exploded array headers, dozens of words per call) and lets LLVM optimise
     across them. It costs compile time, so only the hot path uses it.
+
+    ``wraparound=True`` marks a kernel whose unsigned integer arithmetic is
+    modulo 2**64 on purpose (the random streams, the feature hashes). Compiled
+    code wraps silently; NumPy's uint64 scalars, which the kernel computes with
+    when the JIT is disabled, wrap to the same numbers but warn "overflow
+    encountered", so the pure-Python kernel runs with that warning switched
+    off. Compiled, the flag changes nothing.
     """
     if fn is None:
-        return lambda f: kernel(f, inline=inline)
+        return lambda f: kernel(f, inline=inline, wraparound=wraparound)
+    if JIT_DISABLED:
+        return _ignoring_overflow(fn) if wraparound else fn
     return njit(cache=True, _nrt=False, error_model="numpy", inline=inline)(fn)
 
 
+def _ignoring_overflow(fn):
+    """``fn`` run under ``np.errstate(over="ignore")`` (pure Python only: see :func:`kernel`)."""
+
+    @functools.wraps(fn)
+    def wrapped(*args):
+        with np.errstate(over="ignore"):
+            return fn(*args)
+
+    return wrapped
+
+
 @intrinsic
-def flat_view(typingctx, array):
+def _flat_view_compiled(typingctx, array):
     """``array.reshape(array.size)`` for a C-contiguous array, without numba's reshape helper.
 
     numba lowers ``reshape`` to a call into its C helper library (about 15 ns
@@ -52,3 +102,81 @@ def flat_view(typingctx, array):
         return impl_ret_borrowed(context, builder, view_type, view._getvalue())
 
     return view_type(array), codegen
+
+
+def _flat_view_python(array):
+    """The pure-Python :func:`flat_view`: the 1-D view of the same memory (never a copy).
+
+    The compiled intrinsic accepts only arrays numba types as C-contiguous
+    (anything else fails to compile); here the same rule is checked on the
+    array itself, since ``reshape`` would silently copy a non-contiguous one
+    and the kernel's writes would be lost.
+    """
+    if not isinstance(array, np.ndarray) or not array.flags.c_contiguous:
+        raise TypeError(f"flat_view needs a C-contiguous NumPy array, got {_describe(array)}")
+    return array.reshape(array.size)
+
+
+def _describe(value):
+    if isinstance(value, np.ndarray):
+        return f"a non-contiguous array of shape {value.shape}"
+    return type(value).__name__
+
+
+#: ``array.reshape(array.size)`` for a C-contiguous array: the compiled intrinsic, or
+#: its pure-Python twin when the JIT is disabled.
+flat_view = _flat_view_python if JIT_DISABLED else _flat_view_compiled
+
+
+def clear_cache(package_dir=None, cache_dir=None) -> list[Path]:
+    """Delete numba's cached machine code of the kernels under ``package_dir``; return the files removed.
+
+    Why it is needed: numba checks a cached function only against the
+    timestamp of its *own* source file, so a cached kernel keeps the old
+    machine code of a kernel it calls from another module after that one is
+    edited. The next run compiles every kernel afresh, once.
+
+    Where numba writes the cache (``numba/core/caching.py``): with
+    ``NUMBA_CACHE_DIR`` set, for a source folder ``F`` into
+    ``$NUMBA_CACHE_DIR/<name of F>_<sha1 of F's absolute path>``, otherwise into
+    ``F/__pycache__``. Both places are cleared, since files from before the
+    variable was set stay valid for a later run without it. (numba falls back
+    to a user-wide folder only when ``__pycache__`` is not writable; a package
+    one cannot write to cannot have been edited, and numba discards entries
+    from another numba version itself.)
+
+    ``package_dir`` defaults to the ``amrls`` package (:data:`PACKAGE_DIR`),
+    ``cache_dir`` to numba's ``NUMBA_CACHE_DIR`` (none when unset). Only the
+    ``*.nbi`` / ``*.nbc`` files of the package's own folders are removed:
+    Python's ``.pyc`` files, and numba's cache of any other code, stay.
+    """
+    package_dir = PACKAGE_DIR if package_dir is None else Path(package_dir)
+    if not package_dir.is_dir():
+        raise ValueError(f"cannot clear the numba cache of {package_dir}: no such folder")
+    if cache_dir is None:
+        cache_dir = config.CACHE_DIR or None
+    locations = []
+    for folder, subfolders, _ in os.walk(os.path.abspath(package_dir)):
+        subfolders[:] = sorted(d for d in subfolders if d != "__pycache__")
+        locations.append(Path(folder, "__pycache__"))
+        if cache_dir:
+            locations.append(Path(cache_dir, numba_cache_subfolder(folder)))
+    removed = []
+    for location in locations:
+        if location.is_dir():
+            for path in sorted(location.iterdir()):
+                if path.suffix in CACHE_SUFFIXES and path.is_file():
+                    path.unlink()
+                    removed.append(path)
+    return removed
+
+
+def numba_cache_subfolder(folder) -> str:
+    """The folder under ``NUMBA_CACHE_DIR`` that holds the cache of the sources in ``folder``.
+
+    numba's rule (``_CacheLocator.get_suitable_cache_subpath``): the folder's
+    name, ``_``, and the SHA-1 of its absolute path, which keeps the path short
+    and still tells folders of the same name apart.
+    """
+    folder = os.path.abspath(folder)
+    return f"{os.path.basename(folder)}_{hashlib.sha1(folder.encode()).hexdigest()}"
