@@ -10,10 +10,15 @@ The "Learning Procedure of AMRLS" (§3.2.2), one step:
 4. every learner updates from the *executed* transition (s_t, a_t, r_{t+1},
    s_{t+1}, a_{t+1}), where a_{t+1} is the ensemble's next action.
 
-The two kernels :func:`ensemble_select` and :func:`ensemble_learn` are shared by
-the compiled experiment loops (``amrls.runner``) and by the step-at-a-time
-:class:`AMRLSAgent` that drives any Gymnasium environment, so there is one copy
-of the logic. A single learner is the case m = 1.
+Steps 3, 1 (for s_{t+1}) and 4 are one kernel, :func:`ensemble_step`, built from
+:func:`ensemble_reward`, :func:`ensemble_select` and :func:`ensemble_learn`; every
+compiled loop (``amrls.runner``) and the step-at-a-time :class:`AMRLSAgent` that
+drives any Gymnasium environment call it, so the sequence is written once. (The
+pursuit loop calls the three phases itself, each for every predator in turn:
+its predators decide together on the same knowledge.) Kernels take the
+ensemble (:class:`CompiledEnsemble`), one run's learners (:class:`AgentState`)
+and the step's scratch (:class:`StepBuffers`) as NamedTuples. A single learner is
+the case m = 1.
 """
 
 from __future__ import annotations
@@ -27,8 +32,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from amrls.aggregation.registry import RULES, resolve_rule
-from amrls.aggregation.rules import MAJORITY, PLURALITY, aggregate
+from amrls.aggregation.registry import LONE_VOTE_DECIDES, NEEDS_PROBABILITIES, RULES, resolve_rule
+from amrls.aggregation.rules import aggregate
 from amrls.learners import kernels as lk
 from amrls.learners.spec import LearnerSpec
 from amrls.exploration.rules import (
@@ -54,18 +59,6 @@ from amrls.weights.online import (
 SAVE_FORMAT = "amrls-agent/1"
 
 
-def _per_rule_code(predicate) -> np.ndarray:
-    """A boolean per aggregation-rule code, for the kernels (a global array is a compile-time constant)."""
-    table = np.zeros(max(info.code for info in RULES.values()) + 1, dtype=np.bool_)
-    for info in RULES.values():
-        table[info.code] |= bool(predicate(info))
-    return table
-
-
-NEEDS_PROBABILITIES = _per_rule_code(lambda info: info.information == "probability")
-"""The rules that read every learner's probability vector (AP, MP and their weighted forms)."""
-LONE_VOTE_DECIDES = _per_rule_code(lambda info: info.code in (MAJORITY, PLURALITY))
-"""The rules under which a lone learner's decision is the ensemble's (majority and plurality voting)."""
 
 
 @dataclass(frozen=True)
@@ -98,7 +91,7 @@ class EnsembleSpec:
             raise ValueError("learners must be LearnerSpec instances")
         object.__setattr__(self, "learners", learners)
         object.__setattr__(self, "rule", resolve_rule(self.rule))
-        if RULES[self.rule].information == "value" and len({s.algorithm for s in learners}) > 1:
+        if RULES[self.rule].needs_homogeneous_learners and len({s.algorithm for s in learners}) > 1:
             raise ValueError(
                 f"rule {self.rule!r} averages Q-values, which needs homogeneous learners (§3.4.5); "
                 f"got {', '.join(sorted({s.algorithm for s in learners}))}"
@@ -313,8 +306,8 @@ def ensemble_select(ensemble, state, buffers, now, explore_kind, explore_param, 
         buffers.votes[i] = argmax_random(values[i], n_actions, state.rng)
     if m == 1 and explore_kind == EPSILON_GREEDY and LONE_VOTE_DECIDES[ensemble.rule] and (
             not ensemble.weighted or state.weights[0] > 0.0):
-        # A lone voter's decision wins the vote, so the scores would be one-hot on
-        # it and ε-greedy on them makes the same draws as this (the individual-learner
+        # A lone voter's decision decides the rule (RuleInfo.lone_vote_decides), so the
+        # scores would be one-hot on it and ε-greedy on them makes the same draws as this (the individual-learner
         # columns of every table take this path).
         if explore_param > 0.0 and uniform(state.rng) < explore_param:
             return randint(state.rng, n_actions)

@@ -13,6 +13,7 @@ import numba
 import numpy as np
 import pytest
 
+from amrls.runner.records import concatenate_records
 from amrls.ensemble import EnsembleSpec, begin_episode, ensemble_learn, ensemble_select
 from amrls.envs.pursuit import (
     CAPTURE_REWARD,
@@ -184,7 +185,7 @@ def test_runs_do_not_depend_on_batching():
     first = run_pursuit(spec, cooperation="policy", runs=4, episodes=30, seed=3, first_run=0)
     second = run_pursuit(spec, cooperation="policy", runs=2, episodes=30, seed=3, first_run=4)
     np.testing.assert_array_equal(second.run_index, [4, 5])
-    assert_same_records(whole, PursuitRecords.concatenate([first, second]))
+    assert_same_records(whole, concatenate_records([first, second]))
 
 
 def test_seed_and_stream_change_records():

@@ -12,6 +12,7 @@ import numba
 import numpy as np
 import pytest
 
+from amrls.runner.records import concatenate_records
 from amrls.aggregation import RULES
 from amrls.ensemble import EnsembleSpec
 from amrls.envs.maze import MazeLayout
@@ -137,7 +138,7 @@ def test_runs_do_not_depend_on_batching(layout, amrls_wbc):
     first = run_maze(amrls_wbc, layout, runs=3, episodes=30, seed=3, first_run=0)
     second = run_maze(amrls_wbc, layout, runs=3, episodes=30, seed=3, first_run=3)
     np.testing.assert_array_equal(second.run_index, [3, 4, 5])
-    assert_same_records(whole, MazeRecords.concatenate([first, second]))
+    assert_same_records(whole, concatenate_records([first, second]))
     single = run_maze(amrls_wbc, layout, runs=1, episodes=30, seed=3, first_run=4)
     np.testing.assert_array_equal(single.steps[0], whole.steps[4])
 

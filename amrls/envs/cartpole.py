@@ -150,7 +150,7 @@ def default_features():
 def cartpole_failed(params, x, theta):
     """Whether the state is out of control (§5.3.1): ``|x| > 2.4`` or ``|theta| > 12°``."""
     x_limit, theta_limit = params[P_X_THRESHOLD], params[P_THETA_THRESHOLD]
-    return x < -x_limit or x > x_limit or theta < -theta_limit or theta > theta_limit
+    return bool(x < -x_limit or x > x_limit or theta < -theta_limit or theta > theta_limit)
 
 
 @kernel

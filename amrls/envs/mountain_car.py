@@ -161,7 +161,7 @@ def mountain_car_step(params, x, v, action):
         x = max_position
     if x == min_position and v < 0.0:
         v = 0.0
-    return x, v, x >= params[P_GOAL_POSITION]
+    return x, v, bool(x >= params[P_GOAL_POSITION])
 
 
 @kernel
@@ -201,7 +201,7 @@ def observation(params, state, obs):
 @kernel
 def terminal(params, state):
     """The top of the mountain, ``x >= 0.5``, ends the episode."""
-    return state[0] >= params[P_GOAL_POSITION]
+    return bool(state[0] >= params[P_GOAL_POSITION])
 
 
 @kernel

@@ -148,12 +148,6 @@ class ControlRecords:
                 yield (int(run), e + 1, int(self.steps[k, e]), float(self.returns[k, e]), self.episode_success(k, e),
                        round(float(self.cpu_seconds[k]), 6))
 
-    @staticmethod
-    def concatenate(parts: list["ControlRecords"]) -> "ControlRecords":
-        return ControlRecords(parts[0].task, parts[0].success_steps,
-                              *(np.concatenate([getattr(p, f) for p in parts]) for f in
-                                ("steps", "returns", "terminated", "episodes", "success", "cpu_seconds",
-                                 "run_index")))
 
 
 def run_control(spec: EnsembleSpec, task: str | Task, feature_maps=None, *, runs: int, max_episodes: int,
@@ -182,6 +176,10 @@ def run_control(spec: EnsembleSpec, task: str | Task, feature_maps=None, *, runs
     maps = (feature_maps,) * spec.m if isinstance(feature_maps, FeatureMap) else tuple(feature_maps)
     if len(maps) != spec.m:
         raise ValueError(f"give one feature map, or one per learner ({spec.m}); got {len(maps)}")
+    for fm in maps:  # a map reading more numbers than the task shows would read past the observation
+        if fm.kind == "tabular" or fm.dim != info.obs_size:
+            raise ValueError(f"feature map {fm.label} reads {fm.dim} numbers; task {info.name!r} observes "
+                             f"{info.obs_size}")
     compiled_features = compile_feature_maps(maps)
     compiled = spec.compile()
     state = allocate_state(compiled, runs, int(compiled_features.n_features.max()), info.n_actions, seed, first_run,

@@ -166,10 +166,6 @@ class MazeRecords:
                 yield (int(run), e + 1, int(self.steps[k, e]), float(self.returns[k, e]), bool(self.success[k, e]),
                        round(float(self.cpu_seconds[k]), 6))
 
-    @staticmethod
-    def concatenate(parts: list["MazeRecords"]) -> "MazeRecords":
-        return MazeRecords(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                             ("steps", "returns", "success", "greedy_steps", "cpu_seconds", "run_index")))
 
 
 def run_maze(spec: EnsembleSpec, maze: MazeLayout, *, runs: int, episodes: int, seed: int = 0, first_run: int = 0,

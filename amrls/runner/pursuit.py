@@ -400,11 +400,6 @@ class PursuitRecords:
                 yield (int(run), e + 1, int(self.steps[k, e]), round(float(team[k, e]), 10), bool(self.captured[k, e]),
                        round(float(self.cpu_seconds[k]), 6))
 
-    @staticmethod
-    def concatenate(parts: list["PursuitRecords"]) -> "PursuitRecords":
-        return PursuitRecords(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                                ("steps", "returns", "captured", "cpu_seconds", "run_index")),
-                              cooperation=parts[0].cooperation)
 
 
 def _check_sizes(runs, episodes, max_steps, first_run, jobs):
