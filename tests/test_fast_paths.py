@@ -15,7 +15,7 @@ from numba import njit
 
 from amrls.aggregation import RULES
 from amrls.aggregation.rules import aggregate
-from amrls.ensemble import EnsembleSpec, ensemble_select
+from amrls.ensemble import AgentState, EnsembleSpec, allocate_buffers, select_action
 from amrls.learners import LearnerSpec
 from amrls.exploration import ExplorationSpec
 from amrls.exploration.rules import EPSILON_GREEDY, argmax_random, sample_action
@@ -49,15 +49,16 @@ def test_lone_voter_shortcut_makes_the_general_paths_draws(rule, weight):
     W = np.zeros((1, N_ACTIONS + 1, 6))
     # Values with ties (zeros, repeated maxima) and without, so both tie-break branches run.
     W[0, :N_ACTIONS, 1:] = np.random.default_rng(0).integers(0, 3, size=(N_ACTIONS, 5))
-    features, counts = np.zeros((1, 1), dtype=np.int64), np.ones(1, dtype=np.int64)
-    values = np.zeros((1, N_ACTIONS + 1))
+    state = AgentState(W=W, rho=np.zeros(1), trace_slot=np.zeros((1, 1), dtype=np.uint32),
+                       trace_value=np.zeros((1, 1)), trace_count=np.zeros(1, dtype=np.int64),
+                       pos=np.full(W.shape, -1, dtype=np.int32), weights=weights, weight_memory=np.zeros(4),
+                       rng=rng_fast)
     chosen_fast, chosen_general = [], []
     for step in range(400):
-        features[0, 0] = step % 6
-        probs, votes, scores, work = _buffers()
-        chosen_fast.append(ensemble_select(c.int_params, c.float_params, c.rule, c.weighted, weights, EPSILON_GREEDY,
-                                           0.3, W, features, counts, N_ACTIONS, rng_fast, values, probs, votes, scores,
-                                           np.ones(1), work))
+        buffers = allocate_buffers(1, N_ACTIONS, 1)
+        buffers.features[0, 0, 0] = step % 6
+        buffers.counts[0] = 1
+        chosen_fast.append(select_action(c, state, buffers, 0, EPSILON_GREEDY, 0.3, N_ACTIONS))
         general_values = W[0][:, step % 6][None, :].copy()
         probs, votes, scores, work = _buffers()
         chosen_general.append(_general_path(c.rule, weights if c.weighted else np.ones(1), general_values,

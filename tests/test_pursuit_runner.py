@@ -14,7 +14,16 @@ import numpy as np
 import pytest
 
 from amrls.runner.records import concatenate_records
-from amrls.ensemble import EnsembleSpec, begin_episode, ensemble_learn, ensemble_select
+from amrls.ensemble import (
+    AgentState,
+    EnsembleSpec,
+    StepBuffers,
+    begin_episode,
+    end_episode,
+    ensemble_learn,
+    ensemble_reward,
+    ensemble_select,
+)
 from amrls.envs.pursuit import (
     CAPTURE_REWARD,
     MOVE_REWARD,
@@ -39,7 +48,6 @@ from amrls.runner.pursuit import (
 )
 from amrls.utils.rng import randint
 from amrls.weights import WeightSpec
-from amrls.weights.online import end_episode_weights, update_weights
 
 RECORD_FIELDS = ("steps", "returns", "captured", "run_index")
 MIXED = ("independent", "policy", "sensation")
@@ -232,24 +240,27 @@ def replay(spec, cooperation, episodes, seed, updating, config=PursuitConfig(), 
     W, env_rng = s.W[0], env[0]
     m = spec.m
     px, py, qx, qy = config.new_state_arrays()
-    features = np.zeros((2, n_pred, m, 1), dtype=np.int64)
-    values = np.zeros((2, n_pred, m, n_actions + 1))
+    features = np.zeros((n_pred, 2, m, 1), dtype=np.int64)
+    values = np.zeros((n_pred, 2, m, n_actions + 1))
     votes = np.zeros((n_pred, m), dtype=np.int64)
     probs, scores, ones, work = np.zeros((m, n_actions)), np.zeros(n_actions), np.ones(m), np.zeros((3, n_actions))
-    counts = np.ones(m, dtype=np.int64)
+    counts = np.ones((n_pred, 2, m), dtype=np.int64)
     actions = np.zeros(n_pred, dtype=np.int64)
     rewards = np.zeros(n_pred)
+
+    def predator(p):
+        return (AgentState(W, s.rho[p], s.trace_slot[p], s.trace_value[p], s.trace_count[p], s.pos[p], s.weights[p],
+                           s.weight_memory[p], s.rng[p]),
+                StepBuffers(values[p], features[p], counts[p], votes[p], probs, scores, ones, work))
 
     def decide(p, now, epsilon):
         located = False
         for i in range(m):
             state = observe(px, py, qx, qy, p, config.width, config.height, config.visual_depth,
                             int(layout.views[i]), config.coding_code)
-            features[now, p, i, 0] = layout.offsets[p, i] + state
+            features[p, now, i, 0] = layout.offsets[p, i] + state
             located |= state != NOT_SEEN
-        a = ensemble_select(c.int_params, c.float_params, c.rule, c.weighted, s.weights[p], int(c.explore[0]), epsilon,
-                            W, features[now, p], counts, n_actions, s.rng[p], values[now, p], probs, votes[p], scores,
-                            ones, work)
+        a = ensemble_select(c, *predator(p), now, int(c.explore[0]), epsilon, n_actions)
         if random_when_unseen and not located:
             a = randint(s.rng[p], n_actions)
         return a
@@ -261,8 +272,7 @@ def replay(spec, cooperation, episodes, seed, updating, config=PursuitConfig(), 
         totals = np.zeros(n_pred)
         now = 0
         for p in range(n_pred):
-            begin_episode(c.int_params, s.trace_slot[p], s.trace_count[p], s.pos[p],
-                          c.weight_method, c.stage_starts, c.stage_weights, s.weights[p], episode)
+            begin_episode(c, predator(p)[0], episode)
             actions[p] = decide(p, now, epsilon)
         steps = 0
         while True:
@@ -271,20 +281,17 @@ def replay(spec, cooperation, episodes, seed, updating, config=PursuitConfig(), 
             steps += 1
             totals += rewards
             for p in range(n_pred):
-                update_weights(c.weight_method, c.weight_params, s.weights[p], votes[p], actions[p], rewards[p],
-                               s.weight_memory[p], m)
+                ensemble_reward(c, *predator(p), actions[p], rewards[p])
             after = 1 - now
             next_actions = [0 if captured else decide(p, after, epsilon) for p in range(n_pred)]
             for p in updating:
-                ensemble_learn(c.int_params, c.float_params, W, s.rho[p], s.trace_slot[p],
-                               s.trace_value[p], s.trace_count[p], s.pos[p], features[now, p], counts, actions[p],
-                               rewards[p], values[after, p], next_actions[p], captured, n_actions)
+                ensemble_learn(c, *predator(p), now, actions[p], rewards[p], next_actions[p], captured, n_actions)
             if captured:
                 break
             actions[:] = next_actions
             now = after
         for p in range(n_pred):
-            end_episode_weights(c.weight_method, c.weight_params, s.weights[p], s.weight_memory[p], totals[p], m)
+            end_episode(c, predator(p)[0], totals[p])
         all_steps.append(steps)
         all_returns.append(totals.copy())
     return np.array(all_steps), np.array(all_returns), W

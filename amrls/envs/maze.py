@@ -102,8 +102,6 @@ __all__ = [
 
 LEFT, DOWN, RIGHT, UP = 0, 1, 2, 3
 ACTION_NAMES = ("left", "down", "right", "up")
-# (d_row_from_bottom, d_col) for each action, indexed by action.
-_ACTION_DELTAS = ((0, -1), (-1, 0), (0, 1), (1, 0))
 _ACTION_ARROWS = ("<", "v", ">", "^")
 
 STEP_REWARD = -1.0

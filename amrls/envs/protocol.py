@@ -283,19 +283,25 @@ def _functions(task_type) -> Mapping[str, Callable]:
 # --------------------------------------------------------------------------
 
 
+# The Python bodies run only with NUMBA_DISABLE_JIT=1; compiled code uses the overloads below.
 def task_initial_draws(task):
-    """How many uniform numbers the task's start needs (compiled code only; Python: the module's function)."""
-    raise NotImplementedError("task_initial_draws is for compiled code")
+    """How many uniform numbers the task's start needs."""
+    return task.info.functions["initial_draws"](task.params)
 
 
 def task_reset(task, u, state, obs):
     """``initial`` then ``observation``: the start state into ``state``, what the agent sees into ``obs``."""
-    raise NotImplementedError("task_reset is for compiled code")
+    fns = task.info.functions
+    fns["initial"](task.params, u, state)
+    fns["observation"](task.params, state, obs)
 
 
 def task_step(task, state, action, next_state, obs):
     """One step: ``next_state`` and ``obs`` written; returns ``(reward, terminated)``."""
-    raise NotImplementedError("task_step is for compiled code")
+    fns = task.info.functions
+    fns["transition"](task.params, state, action, next_state)
+    fns["observation"](task.params, next_state, obs)
+    return fns["reward"](task.params, state, action, next_state), fns["terminal"](task.params, next_state)
 
 
 @overload(task_initial_draws, inline="always")

@@ -5,7 +5,7 @@ Every learner keeps a weight matrix ``W`` of shape ``(n_actions + 1, n_features)
 extra last row holds the critic ``V(s) = Σ_f W[n_actions, f]`` of the
 actor–critic. Tabular learning is one active feature per state.
 
-Eligibility traces are sparse (DESIGN.md): a list of ``(slot, value)`` entries,
+Eligibility traces are sparse: a list of ``(slot, value)`` entries,
 where ``slot = row · n_features + feature`` is the pair's index into the
 flattened ``W``, plus a dense map ``pos[row, feature]`` from a pair to its list
 entry (−1 when absent). An entry is dropped once it decays below ``cutoff``, so
@@ -64,16 +64,16 @@ BARTO_N_ACTIONS = 2
 
 
 @kernel
-def state_values(W, features, n_features, n_rows, out):
-    """``out[row] = Σ_k W[row, features[k]]`` for every row (the actions' Q and, last, V)."""
-    if n_features == 1:  # tabular: a column read, without the inner loop's setup
+def state_values(W, features, n_active, n_rows, out):
+    """``out[row] = Σ_k W[row, features[k]]`` over the ``n_active`` active features, for every row (Q, then V)."""
+    if n_active == 1:  # tabular: a column read, without the inner loop's setup
         feature = features[0]
         for row in range(n_rows):
             out[row] = W[row, feature]
         return
     for row in range(n_rows):
         acc = 0.0
-        for k in range(n_features):
+        for k in range(n_active):
             acc += W[row, features[k]]
         out[row] = acc
 
@@ -150,7 +150,7 @@ def barto_ac_update(
     trace_count,
     pos,
     features_t,
-    n_features_t,
+    n_active_t,
     a_t,
     r_t1,
     values_t1,
@@ -182,7 +182,7 @@ def barto_ac_update(
     cutoff = float_params[P_CUTOFF]
 
     p_old = 0.0
-    for k in range(n_features_t):
+    for k in range(n_active_t):
         p_old += W[n_actions, features_t[k]]
     p_new = 0.0 if terminal else values_t1[n_actions]
     delta = r_t1 + gamma * p_new - p_old
@@ -194,7 +194,7 @@ def barto_ac_update(
     flat_W = flat_view(W)
     flat_pos = flat_view(pos)
     critic_start = n_actions * n_columns  # slots of row n_actions (v) start here
-    for k in range(n_features_t):
+    for k in range(n_active_t):
         _add_trace(trace_slot, trace_value, trace_count, flat_pos, learner,
                    BARTO_ACTOR_ROW * n_columns + features_t[k], actor_mark, False)
         _add_trace(trace_slot, trace_value, trace_count, flat_pos, learner, critic_start + features_t[k],
@@ -223,7 +223,7 @@ def td_update(
     trace_count,
     pos,
     features_t,
-    n_features_t,
+    n_active_t,
     a_t,
     r_t1,
     values_t1,
@@ -241,7 +241,7 @@ def td_update(
     algorithm = int_params[I_ALGORITHM]
     if algorithm == BARTO_AC:
         return barto_ac_update(learner, float_params, W, trace_slot, trace_value, trace_count, pos,
-                               features_t, n_features_t, a_t, r_t1, values_t1, terminal, n_actions)
+                               features_t, n_active_t, a_t, r_t1, values_t1, terminal, n_actions)
     replacing = int_params[I_TRACE] == REPLACING
     alpha = float_params[P_ALPHA]
     beta = float_params[P_BETA]
@@ -250,7 +250,7 @@ def td_update(
     cutoff = float_params[P_CUTOFF]
 
     q_sa = 0.0
-    for k in range(n_features_t):
+    for k in range(n_active_t):
         q_sa += W[a_t, features_t[k]]
 
     max_t1 = 0.0
@@ -268,7 +268,7 @@ def td_update(
         delta = r_t1 + gamma * max_t1 - q_sa
     elif algorithm == ACTOR_CRITIC:
         v_t = 0.0
-        for k in range(n_features_t):
+        for k in range(n_active_t):
             v_t += W[n_actions, features_t[k]]
         bootstrap = 0.0 if terminal else values_t1[n_actions]
         delta = r_t1 + gamma * bootstrap - v_t
@@ -280,7 +280,7 @@ def td_update(
     flat_pos = flat_view(pos)
     critic_start = n_actions * n_columns  # slots of the critic row start here
     # Visit (a_t, f): add 1 (accumulating, Eq. 2.3) or set it to 1 (replacing, Eq. 2.4).
-    for k in range(n_features_t):
+    for k in range(n_active_t):
         _add_trace(trace_slot, trace_value, trace_count, flat_pos, learner, a_t * n_columns + features_t[k], 1.0,
                    replacing)
         if algorithm == ACTOR_CRITIC:
@@ -309,7 +309,7 @@ def td_update(
         q_sa_new = 0.0
         for a in range(n_actions):
             acc = 0.0
-            for k in range(n_features_t):
+            for k in range(n_active_t):
                 acc += W[a, features_t[k]]
             best_t = max(best_t, acc)
             if a == a_t:

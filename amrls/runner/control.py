@@ -62,14 +62,14 @@ def _run_one(task, max_episodes, episode_cap, success_steps, feature_maps, ensem
     explore_kind = int(ensemble.explore[0])
     for episode in range(max_episodes):
         begin_episode(ensemble, state, episode)
-        epsilon = exploration_parameter(ensemble.explore, episode)
+        explore_param = exploration_parameter(ensemble.explore, episode)
         for j in range(task_initial_draws(task)):
             uniforms[j] = uniform(state.rng)
         cur = 0
         task_reset(task, uniforms, states[cur], obs)
         now = 0
         _featurize(feature_maps, obs, buffers.features[now], buffers.counts[now])
-        a = select_action(ensemble, state, buffers, now, explore_kind, epsilon, n_actions)
+        a = select_action(ensemble, state, buffers, now, explore_kind, explore_param, n_actions)
         steps = 0
         total = 0.0
         terminated = False
@@ -80,7 +80,7 @@ def _run_one(task, max_episodes, episode_cap, success_steps, feature_maps, ensem
             total += reward
             if not terminated:
                 _featurize(feature_maps, obs, buffers.features[1 - now], buffers.counts[1 - now])
-            a = ensemble_step(ensemble, state, buffers, now, a, reward, terminated, explore_kind, epsilon, n_actions)
+            a = ensemble_step(ensemble, state, buffers, now, a, reward, terminated, explore_kind, explore_param, n_actions)
             now = 1 - now
             if terminated or steps >= episode_cap:
                 break

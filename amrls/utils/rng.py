@@ -22,7 +22,6 @@ from __future__ import annotations
 import numpy as np
 from amrls.utils.jit import kernel
 
-_MASK = np.uint64(0xFFFFFFFFFFFFFFFF)
 
 # SeedSequence's hash constants (numpy/random/bit_generator.pyx); its pool is 4 words.
 _INIT_A, _MULT_A = 0x43B0D7E5, 0x931E8875
