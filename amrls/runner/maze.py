@@ -7,7 +7,7 @@ runs were batched together: ``jobs`` only changes the wall-clock time.
 The kernels take the number of actions as the length of a tuple, ``actions``
 (:data:`ACTIONS`), not as a number: a tuple's length is part of its compiled
 type, so the per-step loops over the four actions (Q(s, ·), the tie-breaking
-argmax) are compiled for exactly four and unroll (README, Benchmarks, has the
+argmax) are compiled for exactly four and unroll (docs/performance.md has the
 measurements). ``numba.literally`` would specialise the same way, but its
 dispatcher retries a failing compilation on every call.
 """
