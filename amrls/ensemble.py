@@ -447,6 +447,7 @@ class AMRLSAgent:
         self.episode = 0
         self._action = -1
         self._explore_param = 0.0
+        self._explore_kind = int(self.compiled.explore[0])
 
     # -- features -----------------------------------------------------------------------------
     def _tabular(self, obs) -> np.ndarray:
@@ -481,7 +482,7 @@ class AMRLSAgent:
         self._return = 0.0
         self._now = 0
         self._load_features(obs, self._buffers, 0)
-        self._action = int(select_action(c, self._run, self._buffers, 0, int(c.explore[0]), self._explore_param,
+        self._action = int(select_action(c, self._run, self._buffers, 0, self._explore_kind, self._explore_param,
                                          self.n_actions))
         return self._action
 
@@ -498,7 +499,7 @@ class AMRLSAgent:
         if not terminated:
             self._load_features(obs, self._buffers, 1 - self._now)
         next_action = int(_agent_step(c, self._run, self._buffers, self._now, self._action, reward, terminated,
-                                      int(c.explore[0]), self._explore_param, self.n_actions))
+                                      self._explore_kind, self._explore_param, self.n_actions))
         self._now = 1 - self._now
         if terminated or truncated:
             end_episode(c, self._run, self._return)

@@ -115,7 +115,7 @@ class TaskEnv(SteppedEnv):
         else:
             draws = int(self.info.module.initial_draws(self.task.params))
             reset_once(self.task, self.np_random.random(draws), self._now, self._obs_buffer)
-        self._begin(tuple(float(v) for v in self._now))
+        self._begin(self._now)
         return self._obs_buffer.copy(), {}
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -123,14 +123,14 @@ class TaskEnv(SteppedEnv):
         action = self._checked_action(action)
         reward, terminated = step_once(self.task, self._now, action, self._next, self._obs_buffer)
         self._now, self._next = self._next, self._now
-        self._state = tuple(float(v) for v in self._now)
+        self._state = self._now
         terminated = bool(terminated)
         return self._obs_buffer.copy(), float(reward), terminated, self._truncated(terminated), {}
 
     @property
     def state(self) -> tuple[float, ...] | None:
         """The current state tuple (None before the first reset)."""
-        return self._state
+        return None if self._state is None else tuple(float(v) for v in self._state)
 
     def render(self) -> str | None:
         """The state as ``name=value`` pairs (``"ansi"`` mode)."""
@@ -138,7 +138,7 @@ class TaskEnv(SteppedEnv):
             return None
         if self._state is None:
             return f"{self.info.name}: not reset"
-        return self._describe(self._state)
+        return self._describe(self.state)
 
     def _describe(self, state) -> str:
         return "  ".join(f"s{j}={v:+.4f}" for j, v in enumerate(state))

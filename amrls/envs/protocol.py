@@ -54,7 +54,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import types as pytypes
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Mapping
 
 import numpy as np
@@ -120,7 +120,11 @@ class TaskInfo:
     action_names: tuple[str, ...]
     success: str
     fingerprint: str
-    functions: Mapping[str, Callable] = field(repr=False, default_factory=dict)
+
+    @property
+    def functions(self) -> Mapping[str, Callable]:
+        """The module's compiled protocol functions by name."""
+        return {fn: getattr(self.module, fn) for fn in PROTOCOL_FUNCTIONS}
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
@@ -169,6 +173,11 @@ class Task:
     def info(self) -> TaskInfo:
         return get_task(self.name)
 
+    def with_params(self, **options: float) -> "Task":
+        """This task with the parameters in ``options`` changed (by name)."""
+        info = self.info
+        return info.make(dict(zip(info.parameter_names, self.params)), **options)
+
     def __repr__(self) -> str:
         values = ", ".join(f"{k}={v:g}" for k, v in zip(self.info.parameter_names, self.params))
         return f"Task({self.name!r}, {values})"
@@ -213,7 +222,6 @@ def register_task(module: pytypes.ModuleType) -> TaskInfo:
         parameters=tuple((str(k), float(v)) for k, v in module.PARAMETERS.items()),
         state_size=module.STATE_SIZE, obs_size=module.OBS_SIZE, n_actions=module.N_ACTIONS,
         action_names=tuple(module.ACTION_NAMES), success=module.SUCCESS, fingerprint=_fingerprint(module),
-        functions={fn: getattr(module, fn) for fn in PROTOCOL_FUNCTIONS},
     )
     TASKS[name] = info
     return info

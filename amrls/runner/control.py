@@ -162,13 +162,10 @@ def run_control(spec: EnsembleSpec, task: str | Task, feature_maps=None, *, runs
     parameter (cart-pole: Gymnasium's ±0.05 start; mountain car: anywhere in
     the state box).
     """
-    if isinstance(task, Task):
-        info = task.info
-        if random_start:
-            task = info.make(dict(zip(info.parameter_names, task.params)), random_start=1.0)
-    else:
-        info = get_task(task)
-        task = info.make(random_start=1.0) if random_start else info.make()
+    task = task if isinstance(task, Task) else get_task(task).make()
+    if random_start:
+        task = task.with_params(random_start=1.0)
+    info = task.info
     if min(runs, max_episodes, episode_cap) < 1 or success_steps < 0 or first_run < 0:
         raise ValueError("runs, max_episodes and episode_cap must be ≥ 1; success_steps and first_run ≥ 0")
     if feature_maps is None:
