@@ -24,7 +24,7 @@ the case m = 1.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
@@ -156,7 +156,8 @@ class EnsembleSpec:
         learners = tuple(_from_fields(LearnerSpec, entry, "learner") for entry in data["learners"])
         weights = dict(data.get("weights", {}))
         for key in ("initial", "stages"):
-            if weights.get(key) is not None and not isinstance(weights[key], (list, tuple)):
+            if key in weights and not isinstance(weights[key], (list, tuple)) and not (
+                    key == "initial" and weights[key] is None):
                 raise ValueError(f"weights {key} is a list, got {weights[key]!r} (on the command line, give it in "
                                  "a --config TOML file)")
         if weights.get("initial") is not None:
@@ -177,10 +178,34 @@ def _from_fields(cls, data, what):
     unknown = set(data) - allowed
     if unknown:
         raise ValueError(f"unknown {what} setting(s): {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(allowed))}")
+    missing = [name for name, f in cls.__dataclass_fields__.items()
+               if name not in data and f.default is MISSING and f.default_factory is MISSING]
+    if missing:
+        raise ValueError(f"{what} setting(s) missing: {', '.join(missing)}")
+    for name, value in data.items():
+        _check_field_type(cls.__dataclass_fields__[name].type, value, f"{what} {name}")
     try:
         return cls(**data)
     except TypeError as exc:
         raise ValueError(f"invalid {what}: {exc}") from None
+
+
+#: What a spec field of each simple annotation accepts from a TOML or JSON document (bool is not a number here).
+_FIELD_TYPES = {"str": (str,), "float": (int, float), "int": (int,)}
+
+
+def _check_field_type(annotation: str, value, what: str) -> None:
+    """Refuse ``value`` for a field annotated ``str``/``float``/``int`` (or ``… | None``) of another type.
+
+    Checked here, before the spec's own range checks, so that a ``null`` or a
+    string where a number belongs is named in our words, not Python's.
+    """
+    kind, _, optional = annotation.partition(" | ")
+    if kind not in _FIELD_TYPES or (value is None and optional == "None"):
+        return
+    if isinstance(value, bool) or not isinstance(value, _FIELD_TYPES[kind]):
+        expected = {"str": "a name", "float": "a number", "int": "a whole number"}[kind]
+        raise ValueError(f"{what} must be {expected}{' or absent' if optional else ''}, got {value!r}")
 
 
 class CompiledEnsemble(NamedTuple):

@@ -48,7 +48,7 @@ def kind_code(kind) -> int:
     """The code of a policy kind given by name or code; a ``ValueError`` names the known ones."""
     if isinstance(kind, str) and kind.lower() in POLICY_KINDS:
         return POLICY_KINDS[kind.lower()]
-    if not isinstance(kind, (bool, str)) and kind in KIND_NAMES:
+    if isinstance(kind, (int, np.integer)) and not isinstance(kind, bool) and kind in KIND_NAMES:
         return int(kind)
     raise ValueError(f"unknown policy kind {kind!r}; known: {', '.join(POLICY_KINDS)}")
 
