@@ -368,3 +368,15 @@ def test_a_rerun_that_dies_while_writing_leaves_the_old_outputs_whole(tmp_path, 
     monkeypatch.undo()
     reproduce(["table-5.1"], runs=2, seed=1, out=tmp_path)
     assert "seed 1" in (tmp_path / "table-5.1" / "report.md").read_text()
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into a read-only folder; run the suite as a user")
+def test_a_read_only_out_folder_is_refused_before_computing(capsys, tmp_path):
+    out = tmp_path / "results"
+    out.mkdir()
+    out.chmod(0o555)
+    try:
+        line = assert_one_line_error(*run(capsys, "reproduce", "table-5.1", "--runs", "1", "--out", out))
+    finally:
+        out.chmod(0o755)
+    assert "Permission denied" in line and list(out.iterdir()) == []
