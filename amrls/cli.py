@@ -210,7 +210,10 @@ def list_experiments():
 @click.option("--format", "figure_format", type=click.Choice(["png", "pdf", "svg"]), default="png", show_default=True, help="Figure file format.")
 @click.option("--dpi", type=click.IntRange(min=10, max=2400), default=150, show_default=True, help="Figure resolution (png).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress and no per-number lines: one line per experiment.")
-def reproduce(ids, runs, seed, jobs, out, fresh, figure_format, dpi, quiet):
+@click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True, help="Where the runs are computed: this process, or Ray tasks (pip install 'amrls[ray]'; see docs/cluster.md). Results do not depend on it.")
+@click.option("--address", default=None, help="With --backend ray: a cluster to join (auto, or HOST:PORT of its head); none starts a local Ray instance.")
+@click.option("--chunk", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per chunk (default 10): the unit computed, stored in OUT/studies/KEY/chunks/ as it completes, and resumed after an interruption.")
+def reproduce(ids, runs, seed, jobs, out, fresh, figure_format, dpi, quiet, backend, address, chunk):
     """Reproduce tables and figures, for example table-5.1 figure-5.2 (`all`: every one).
 
     Each study is stored in OUT/studies/ as soon as it finishes and each experiment in OUT/ID/ as soon as its
@@ -235,9 +238,10 @@ def reproduce(ids, runs, seed, jobs, out, fresh, figure_format, dpi, quiet):
                                                       quiet=quiet) as shown:
             written = run(ids, runs=runs, seed=seed, jobs=jobs, out=out, fresh=fresh, figure_format=figure_format,
                           dpi=dpi, progress=shown.advance, on_study=shown.study_done,
-                          on_experiment=shown.experiment_done)
+                          on_experiment=shown.experiment_done, backend=backend, address=address, chunk=chunk)
     except KeyboardInterrupt:
-        click.echo(f"amrls: finished studies are kept in {out / 'studies'}; the same command reuses them", err=True)
+        click.echo(f"amrls: finished studies and chunks are kept in {out / 'studies'}; the same command reuses them",
+                   err=True)
         raise
     for exp_id, (records, figures) in written.items():
         click.echo(f"{exp_id}: {out / exp_id / 'report.md'} ({len(records)} numbers, {len(figures)} figures)")

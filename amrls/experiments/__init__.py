@@ -35,14 +35,22 @@ def studies_for(ids: list[str]) -> list[str]:
 
 
 def run_study(study: Study, *, runs: int, seed: int, jobs: int | None, out: Path | None = None, fresh: bool = False,
-              progress: Callable[[int], None] | None = None) -> tuple[dict, str]:
+              progress: Callable[[int], None] | None = None, backend=None, chunk: int | None = None
+              ) -> tuple[dict, str]:
     """``(records, status)`` of ``runs`` runs of ``study``: loaded from ``out/studies/KEY/`` when stored there under
     the same key (:func:`amrls.experiments.store.study_key`) and ``fresh`` is false, else run and stored at once.
 
-    ``status`` is ``"reused"``, ``"ran"``, or ``"ran, not stored: WHY"`` (conditions or records that
-    :mod:`~amrls.experiments.store` cannot describe); ``out=None`` neither reads nor writes. A reused
-    study reports all its runs to ``progress`` at once.
+    The runs are computed in chunks of ``chunk`` runs (default :data:`~amrls.experiments.base.RUN_CHUNK`) on
+    ``backend`` (``None``/``"local"``: this process; ``"ray"`` or a
+    :class:`~amrls.experiments.chunks.RayBackend`: a Ray cluster), each chunk saved under
+    ``out/studies/KEY/chunks/`` as it completes, so an interrupted study resumes from its finished chunks
+    (:mod:`amrls.experiments.chunks`; a chunk folder of other arguments or code is refused).
+    ``status`` is ``"reused"``, ``"ran"``, ``"ran (K of N chunks resumed from the store)"``, or
+    ``"ran, not stored: WHY"`` (conditions or records that :mod:`~amrls.experiments.store` cannot
+    describe); ``out=None`` neither reads nor writes. A reused study reports all its runs to ``progress`` at once.
     """
+    from amrls.experiments.chunks import ChunkReport, chunk_store_for
+
     key = None
     if out is not None:
         try:
@@ -55,14 +63,22 @@ def run_study(study: Study, *, runs: int, seed: int, jobs: int | None, out: Path
             if progress:
                 progress(study.size * runs)
             return results, "reused"
-    results = study.run(runs, seed, jobs, progress)
+    chunks = None if key is None else chunk_store_for(store.study_dir(out, study.key), key, fresh=fresh)
+    report = ChunkReport()
+    # Only the options that differ from the defaults, so that a Study whose run() is replaced still fits.
+    options = {name: value for name, value in (("chunk", chunk), ("backend", backend), ("store", chunks))
+               if value is not None}
+    if chunks is not None:
+        options["report"] = report
+    results = study.run(runs, seed, jobs, progress, **options)
     if key is None:
         return results, "ran" if out is None else f"ran, not stored: {why}"
     try:
         store.save_study(out, key, results)
     except store.Unstorable as exc:
         return results, f"ran, not stored: {exc}"
-    return results, "ran"
+    chunks.remove()  # the whole study is stored: its chunks are not needed any more
+    return results, f"ran ({report.resumed} of {report.total} chunks resumed from the store)" if report.resumed else "ran"
 
 
 def reproduce(ids: list[str], *, runs: int | None = None, seed: int = 0, jobs: int | None = None,
@@ -70,6 +86,7 @@ def reproduce(ids: list[str], *, runs: int | None = None, seed: int = 0, jobs: i
               fresh: bool = False, figure_format: str | None = None, dpi: int | None = None,
               on_study: Callable[[str, str, float], None] | None = None,
               on_experiment: Callable[[str, list[Record], list[Path]], None] | None = None,
+              backend=None, address: str | None = None, chunk: int | None = None,
               ) -> dict[str, tuple[list[Record], list[Path]]]:
     """Run the studies behind ``ids`` once each and write every experiment's outputs under ``out/ID/``.
 
@@ -79,8 +96,13 @@ def reproduce(ids: list[str], *, runs: int | None = None, seed: int = 0, jobs: i
     ``progress(study_key, n_runs_done)`` is called as runs finish, ``on_study(study_key, status, seconds)``
     after each study, ``on_experiment(id, records, figures)`` after each experiment's outputs.
     ``figure_format`` (png, pdf, svg) and ``dpi`` go to :func:`~amrls.experiments.base.write_outputs`.
+    ``backend`` (``"local"``, the default, or ``"ray"``), ``address`` (a Ray cluster: ``auto`` or
+    ``HOST:PORT``; none starts a local instance) and ``chunk`` (runs per chunk) go to :func:`run_study`;
+    the records do not depend on them (:mod:`amrls.experiments.chunks`).
     """
     import time
+
+    from amrls.experiments.chunks import LocalBackend, make_backend
 
     ids = resolve_ids(ids)
     if runs is not None and runs < 1:
@@ -89,12 +111,17 @@ def reproduce(ids: list[str], *, runs: int | None = None, seed: int = 0, jobs: i
 
     with figure_options(figure_format, dpi):  # a bad format or dpi fails here, before any run
         pass
+    if chunk is not None and chunk < 1:
+        raise ValueError(f"--chunk must be ≥ 1, got {chunk}")
+    backend = make_backend(backend, address, jobs)
+    backend = None if isinstance(backend, LocalBackend) else backend  # None: run_study's own default
     results, stored, written = {}, set(), {}
     for key in studies_for(ids):
         study = STUDIES[key]
         started = time.perf_counter()
         results[key], status = run_study(study, runs=runs or study.default_runs, seed=seed, jobs=jobs, out=Path(out),
-                                         fresh=fresh, progress=(lambda n, key=key: progress(key, n)) if progress else None)
+                                         fresh=fresh, progress=(lambda n, key=key: progress(key, n)) if progress else None,
+                                         backend=backend, chunk=chunk)
         if not status.startswith("ran, not stored"):
             stored.add(key)
         if on_study:

@@ -47,7 +47,6 @@ import numpy as np
 
 from amrls.experiments.store import (TABLES, atomic_write, atomic_write_text, link_file, study_dir, write_episode_rows,
                                     write_run_rows)
-from amrls.runner.records import concatenate_records
 
 RUN_CHUNK = 10
 """Runs per call of a condition's batch: the granularity of progress reports."""
@@ -75,26 +74,19 @@ def condition_stream(study: str, label: str) -> int:
 
 
 def run_conditions(study: str, conditions: Mapping[str, RunBatch], *, runs: int, seed: int, jobs: int | None,
-                   progress: Callable[[int], None] | None = None, chunk: int = RUN_CHUNK) -> dict[str, Any]:
+                   progress: Callable[[int], None] | None = None, chunk: int = RUN_CHUNK, backend=None,
+                   store=None, report=None) -> dict[str, Any]:
     """Run every condition of ``study`` ``runs`` times under ``seed``; ``{label: records}`` in the given order.
 
-    Each condition's runs are computed ``chunk`` at a time, ``progress(n)``
-    called after each chunk of ``n`` runs, and the chunks concatenated; the
-    records do not depend on ``chunk`` or ``jobs``.
+    Each condition's runs are computed ``chunk`` at a time (on ``backend``: this process by default, or a Ray
+    cluster; resumed from and saved to the chunk ``store`` when given: :mod:`amrls.experiments.chunks`),
+    ``progress(n)`` called after each chunk of ``n`` runs, and the chunks concatenated; the records do not
+    depend on ``chunk``, ``jobs`` or the backend.
     """
-    if runs < 1 or chunk < 1:
-        raise ValueError(f"runs and chunk must be ≥ 1, got {runs} and {chunk}")
-    results = {}
-    for label, run in conditions.items():
-        stream = condition_stream(study, label)
-        parts = []
-        for first in range(0, runs, chunk):
-            count = min(chunk, runs - first)
-            parts.append(run(runs=count, seed=seed, stream=stream, first_run=first, jobs=jobs))
-            if progress:
-                progress(count)
-        results[label] = concatenate_records(parts)
-    return results
+    from amrls.experiments.chunks import run_chunks
+
+    return run_chunks(study, conditions, runs=runs, seed=seed, jobs=jobs, chunk=chunk, backend=backend, store=store,
+                      progress=progress, report=report)
 
 
 @dataclass(frozen=True)
@@ -138,10 +130,12 @@ class Study:
         """The number of conditions: a study of R runs calls ``progress`` for ``size · R`` runs in all."""
         return len(self.conditions())
 
-    def run(self, runs: int, seed: int, jobs: int | None, progress: Callable[[int], None] | None = None
-            ) -> dict[str, Any]:
-        """``{condition label: records}`` of ``runs`` runs of every condition (:func:`run_conditions`)."""
-        return run_conditions(self.key, self.conditions(), runs=runs, seed=seed, jobs=jobs, progress=progress)
+    def run(self, runs: int, seed: int, jobs: int | None, progress: Callable[[int], None] | None = None,
+            **options) -> dict[str, Any]:
+        """``{condition label: records}`` of ``runs`` runs of every condition (:func:`run_conditions`; ``options``:
+        its ``chunk``, ``backend``, ``store``, ``report``)."""
+        return run_conditions(self.key, self.conditions(), runs=runs, seed=seed, jobs=jobs, progress=progress,
+                              **options)
 
 
 @dataclass

@@ -1,0 +1,376 @@
+"""Chunks of runs: the unit that is computed, stored as it lands, resumed after a kill, and sent to a cluster.
+
+A *chunk* is runs ``first_run .. first_run + n_runs − 1`` of one condition of a
+study, evaluated with the condition's stream (:func:`~amrls.experiments.base.condition_stream`).
+Run ``r`` draws from children of ``SeedSequence([seed, stream])`` that belong
+to run ``r`` alone, so a chunk's records are those runs' rows of the records of
+one call with every run, bit for bit, however the runs are chunked and
+wherever each chunk is computed (``tests/test_chunks.py`` checks it for every
+runner: maze, control, pursuit, GARL). Only ``cpu_seconds`` differs between
+two computations: it is a measurement, not a result.
+
+Backends
+--------
+:class:`LocalBackend` evaluates the chunks one after the other in this process
+(each on ``jobs`` threads: the compiled loop over ``prange``).
+:class:`RayBackend` submits each chunk as a Ray task (Ray is the optional extra
+``amrls[ray]``) and yields the chunks as they complete. Without an address it
+starts a local Ray instance; with ``address`` (``auto`` or ``HOST:PORT``) it
+joins a running cluster. A worker process that dies mid-chunk gets its chunk
+run again by Ray (``max_retries``): the records do not change, because the
+chunk is a pure function of its arguments. A chunk that raises (a bug, a
+NaN refused by a runner) is not retried: the study stops with one line naming
+the condition and the first failing run.
+
+Each worker compiles the kernels through numba's on-disk cache of the node's
+installation (the package's ``__pycache__``, or the per-user fallback of
+:mod:`amrls.utils.numba_cache`), so a node compiles once and every later worker
+process on it loads the machine code. The first chunk runs alone before the
+others are submitted, so that on a local instance one process compiles and the
+rest load the cache instead of every worker compiling at once.
+
+The chunk store
+---------------
+With a study's folder given (``out/studies/KEY/``, :mod:`amrls.experiments.store`),
+every chunk is written to ``chunks/`` atomically as it completes — on either
+backend — and a later call with the same arguments loads the chunks that are
+there and computes only the missing ones. ``chunks/key.json`` holds the study's
+cache key (:func:`~amrls.experiments.store.study_key`: runs, seed, the
+conditions' description and the code fingerprint); a chunk folder written
+under another key is refused with one line, never mixed in. Once the study is
+complete and stored, its chunk folder is deleted.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, Mapping
+
+import numpy as np
+
+from amrls.experiments.store import (Unstorable, _record_type, _split_records, _type_name, atomic_write,
+                                     atomic_write_text, code_fingerprint)
+
+CHUNKS_DIR = "chunks"
+"""The folder of a study's finished chunks, under ``out/studies/KEY/``."""
+KEY_FILE = "key.json"
+RAY_MAX_RETRIES = 3
+"""How many times Ray reruns a chunk whose worker process died (not one that raised)."""
+
+
+class ChunkFailed(ValueError):
+    """A chunk raised: the message names the study, the condition and the first run that fails."""
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Runs ``first_run .. first_run + n_runs − 1`` of condition ``label`` of ``study`` (module docstring)."""
+
+    study: str
+    label: str
+    stream: int
+    first_run: int
+    n_runs: int
+
+    @property
+    def runs_text(self) -> str:
+        last = self.first_run + self.n_runs - 1
+        return f"run {self.first_run}" if self.n_runs == 1 else f"runs {self.first_run}-{last}"
+
+
+def plan_chunks(study: str, labels: Iterable[str], runs: int, chunk: int) -> list[Chunk]:
+    """Every chunk of ``runs`` runs of each condition, ``chunk`` runs at a time, condition by condition."""
+    from amrls.experiments.base import condition_stream
+
+    if runs < 1 or chunk < 1:
+        raise ValueError(f"runs and chunk must be ≥ 1, got {runs} and {chunk}")
+    return [Chunk(study, label, condition_stream(study, label), first, min(chunk, runs - first))
+            for label in labels for first in range(0, runs, chunk)]
+
+
+def evaluate_chunk(chunk: Chunk, batch: Callable, seed: int, jobs: int | None) -> Any:
+    """The records of ``chunk``: ``batch(runs=n_runs, seed, stream, first_run, jobs)``.
+
+    When the batch raises, the chunk's runs are tried one at a time to name the
+    first one that fails (each run alone gives the same result as within the
+    chunk); :class:`ChunkFailed` then carries the study, condition, run and cause.
+    """
+    try:
+        return batch(runs=chunk.n_runs, seed=seed, stream=chunk.stream, first_run=chunk.first_run, jobs=jobs)
+    except MemoryError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any failure of a runner is reported as one line
+        failing, cause = chunk.first_run, exc
+        if chunk.n_runs > 1:
+            for run in range(chunk.first_run, chunk.first_run + chunk.n_runs):
+                try:
+                    batch(runs=1, seed=seed, stream=chunk.stream, first_run=run, jobs=jobs)
+                except Exception as single:  # noqa: BLE001
+                    failing, cause = run, single
+                    break
+        text = " ".join(f"{type(cause).__name__}: {cause}".split())
+        raise ChunkFailed(f"study {chunk.study}, condition {chunk.label!r}, run {failing} failed: {text}") from None
+
+
+def _evaluate_remote(chunk: Chunk, batch: Callable, seed: int, jobs: int | None) -> tuple[Any, str]:
+    """:func:`evaluate_chunk` in a Ray worker, with the worker's code fingerprint (checked by the driver)."""
+    return evaluate_chunk(chunk, batch, seed, jobs), code_fingerprint()
+
+
+# --------------------------------------------------------------------------- backends
+
+
+class LocalBackend:
+    """Every chunk in this process, in order, each on ``jobs`` threads (the embedded default)."""
+
+    name = "local"
+
+    def run(self, chunks: list[Chunk], batches: Mapping[str, Callable], seed: int, jobs: int | None
+            ) -> Iterator[tuple[Chunk, Any]]:
+        for chunk in chunks:
+            yield chunk, evaluate_chunk(chunk, batches[chunk.label], seed, jobs)
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("the ray backend needs Ray: pip install 'amrls[ray]'") from None
+    return ray
+
+
+class RayBackend:
+    """Each chunk as a Ray task; chunks are yielded as they complete (module docstring, "Backends").
+
+    ``address`` is ``None`` (start a local instance, unless this process is
+    already connected to one), ``"auto"`` (the cluster this machine belongs
+    to) or ``"HOST:PORT"`` (a head node). Each task reserves ``cpus`` CPUs and
+    runs its chunk on that many threads, so workers do not oversubscribe a node.
+    """
+
+    name = "ray"
+
+    def __init__(self, address: str | None = None, *, cpus: int = 1, init_options: Mapping[str, Any] | None = None):
+        if cpus < 1:
+            raise ValueError(f"cpus per task must be ≥ 1, got {cpus}")
+        self.address, self.cpus, self.init_options = address, cpus, dict(init_options or {})
+        self._remote = None
+
+    def connect(self):
+        """Connect to (or start) Ray once; the ``ray`` module."""
+        import logging
+
+        ray = _import_ray()
+        if not ray.is_initialized():
+            options = {"include_dashboard": False, "logging_level": logging.WARNING, "log_to_driver": False,
+                       **self.init_options}
+            try:
+                ray.init(address=self.address, **options)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                where = self.address or "a local instance"
+                raise ValueError(f"cannot start or join Ray at {where}: {' '.join(str(exc).split())}") from None
+        if self._remote is None:
+            self._remote = ray.remote(num_cpus=self.cpus, max_retries=RAY_MAX_RETRIES,
+                                      retry_exceptions=False)(_evaluate_remote)
+        return ray
+
+    def run(self, chunks: list[Chunk], batches: Mapping[str, Callable], seed: int, jobs: int | None
+            ) -> Iterator[tuple[Chunk, Any]]:
+        if not chunks:
+            return
+        ray = self.connect()
+        refs = {label: ray.put(batch) for label, batch in batches.items()}  # each condition sent once, not per chunk
+        fingerprint = code_fingerprint()
+
+        def submit(chunk):
+            return self._remote.remote(chunk, refs[chunk.label], seed, self.cpus)
+
+        # The first chunk alone warms numba's cache of its node (module docstring), then all the others.
+        pending = {submit(chunks[0]): chunks[0]}
+        rest = iter(chunks[1:])
+        first = True
+        try:
+            while pending:
+                done, _ = ray.wait(list(pending), num_returns=1)
+                ref = done[0]
+                chunk = pending.pop(ref)
+                records, theirs = self._get(ray, ref, chunk)
+                if theirs != fingerprint:
+                    raise ValueError(f"a Ray worker runs other amrls code (fingerprint {theirs[:12]}) than this "
+                                     f"driver ({fingerprint[:12]}); install the same amrls on every node")
+                if first:
+                    pending.update({submit(c): c for c in rest})
+                    first = False
+                yield chunk, records
+        finally:
+            for ref in pending:  # stopped early (an error, Ctrl-C): no orphan work left on the cluster
+                ray.cancel(ref, force=True)
+
+    @staticmethod
+    def _get(ray, ref, chunk: Chunk):
+        from ray import exceptions
+
+        try:
+            return ray.get(ref)
+        except exceptions.RayTaskError as exc:
+            cause = exc.cause if isinstance(getattr(exc, "cause", None), BaseException) else exc
+            if isinstance(cause, ChunkFailed):
+                raise ChunkFailed(str(cause)) from None
+            raise ChunkFailed(f"study {chunk.study}, condition {chunk.label!r}, {chunk.runs_text} failed: "
+                              f"{' '.join(str(cause).split())[:500]}") from None
+        except (exceptions.WorkerCrashedError, exceptions.NodeDiedError, exceptions.ObjectLostError) as exc:
+            raise ChunkFailed(f"study {chunk.study}, condition {chunk.label!r}, {chunk.runs_text}: the worker died "
+                              f"{RAY_MAX_RETRIES + 1} times ({type(exc).__name__})") from None
+
+
+def make_backend(backend: str | LocalBackend | RayBackend | None, address: str | None = None, jobs: int | None = None):
+    """A backend from its name (``local``, ``ray``) or as given; ``address`` only with ``ray``."""
+    if backend is None or backend == "local":
+        if address is not None:
+            raise ValueError("--address needs --backend ray")
+        return LocalBackend()
+    if backend == "ray":
+        return RayBackend(address, cpus=jobs or 1)
+    if isinstance(backend, (LocalBackend, RayBackend)):
+        return backend
+    raise ValueError(f"unknown backend {backend!r}; choose local or ray")
+
+
+# --------------------------------------------------------------------------- the chunk store
+
+
+class ChunkStore:
+    """A study's finished chunks under ``folder`` (``out/studies/KEY/chunks``), for the study's cache ``key``.
+
+    Opening refuses a folder written under another key (:class:`ValueError`,
+    one line); ``fresh`` discards it instead.
+    """
+
+    def __init__(self, folder: Path, key: dict, *, fresh: bool = False):
+        self.folder, self.key = Path(folder), key
+        if fresh:
+            shutil.rmtree(self.folder, ignore_errors=True)
+        stored = self._stored_key()
+        self._keyed = stored is not None  # the folder is made with the first chunk: a failed start leaves nothing
+        if stored is not None and stored != key:
+            raise ValueError(f"{self.folder} holds chunks of {self._differs(stored)} than this command's; "
+                             "resume with the same code and arguments, or pass --fresh to discard them")
+
+    def _stored_key(self) -> dict | None:
+        try:
+            return json.loads((self.folder / KEY_FILE).read_text())
+        except FileNotFoundError:
+            return None
+        except (OSError, ValueError):  # a damaged key file: nothing there can be trusted
+            return {"damaged": True}
+
+    def _differs(self, stored: dict) -> str:
+        what = [name for name in ("runs", "seed") if stored.get(name) != self.key.get(name)]
+        if stored.get("code") != self.key.get("code"):
+            what.append("another code version")
+        if stored.get("conditions") != self.key.get("conditions"):
+            what.append("other conditions")
+        if not what:
+            return "another key"
+        return "other " + ", ".join(what) if what[0] in ("runs", "seed") else ", ".join(what)
+
+    def path(self, chunk: Chunk) -> Path:
+        return self.folder / f"{chunk.stream:016x}-{chunk.first_run}-{chunk.n_runs}.npz"
+
+    def save(self, chunk: Chunk, records) -> Path:
+        """Write one chunk's records atomically (arrays in npz, descriptions as a JSON string in it)."""
+        arrays, described = _split_records(records)
+        if not self._keyed:
+            atomic_write_text(self.folder / KEY_FILE, json.dumps(self.key, indent=1, ensure_ascii=False) + "\n")
+            self._keyed = True
+        meta = {"digest": self.key["digest"], "label": chunk.label, "type": _type_name(type(records)),
+                "fields": described, "first_run": chunk.first_run, "n_runs": chunk.n_runs}
+        payload = {f"a/{name}": value for name, value in arrays.items()}
+        payload["meta"] = np.array(json.dumps(meta, ensure_ascii=False))
+        return atomic_write(self.path(chunk), lambda handle: np.savez(handle, **payload), mode="wb")
+
+    def load(self, chunk: Chunk):
+        """The stored records of ``chunk``, or ``None`` (not there, or unreadable: it is computed again)."""
+        try:
+            with np.load(self.path(chunk), allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                if (meta["digest"], meta["label"], meta["first_run"], meta["n_runs"]) != (
+                        self.key["digest"], chunk.label, chunk.first_run, chunk.n_runs):
+                    return None
+                values = {name[2:]: data[name] for name in data.files if name.startswith("a/")}
+            values.update({name: tuple(v) if isinstance(v, list) else v for name, v in meta["fields"].items()})
+            return _record_type(meta["type"])(**values)
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+
+    def remove(self) -> None:
+        """Delete the folder (the study is complete and stored whole)."""
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+# --------------------------------------------------------------------------- running a study's chunks
+
+
+@dataclass
+class ChunkReport:
+    """What one chunked run of a study did: chunks in all, loaded from the store, computed."""
+
+    total: int = 0
+    resumed: int = 0
+    computed: int = 0
+    seconds: float = 0.0
+
+
+def run_chunks(study: str, conditions: Mapping[str, Callable], *, runs: int, seed: int, jobs: int | None,
+               chunk: int, backend=None, store: ChunkStore | None = None,
+               progress: Callable[[int], None] | None = None, report: ChunkReport | None = None) -> dict[str, Any]:
+    """``{label: records}`` of ``runs`` runs of every condition, computed chunk by chunk on ``backend``.
+
+    Chunks already in ``store`` are loaded, the others computed and saved
+    there as they complete; ``progress(n)`` is called for every chunk of ``n``
+    runs (loaded or computed). The records equal :func:`~amrls.experiments.base.run_conditions`'s
+    for any ``chunk``, ``jobs`` and backend.
+    """
+    from amrls.runner.records import concatenate_records
+
+    backend = make_backend(backend)
+    report = report if report is not None else ChunkReport()
+    started = time.perf_counter()
+    plan = plan_chunks(study, conditions, runs, chunk)
+    report.total = len(plan)
+    parts: dict[Chunk, Any] = {}
+    if store is not None:
+        for c in plan:
+            records = store.load(c)
+            if records is not None:
+                parts[c] = records
+                report.resumed += 1
+                if progress:
+                    progress(c.n_runs)
+    missing = [c for c in plan if c not in parts]
+    for c, records in backend.run(missing, {c.label: conditions[c.label] for c in missing}, seed, jobs):
+        if store is not None:
+            try:
+                store.save(c, records)
+            except Unstorable:  # records the store cannot hold: the study still runs, unstored (store.py)
+                store.remove()
+                store = None
+        parts[c] = records
+        report.computed += 1
+        if progress:
+            progress(c.n_runs)
+    report.seconds = time.perf_counter() - started
+    return {label: concatenate_records([parts[c] for c in plan if c.label == label]) for label in conditions}
+
+
+def chunk_store_for(study_folder: Path, key: dict, *, fresh: bool = False) -> ChunkStore:
+    """The chunk store of the study stored in ``study_folder`` (``out/studies/KEY``)."""
+    return ChunkStore(Path(study_folder) / CHUNKS_DIR, key, fresh=fresh)
+
+
+__all__ = ["Chunk", "ChunkFailed", "ChunkReport", "ChunkStore", "LocalBackend", "RayBackend", "chunk_store_for",
+           "evaluate_chunk", "make_backend", "plan_chunks", "run_chunks"]
