@@ -172,16 +172,22 @@ def _spec_from_options(config, learners, rule, weights, exploration):
     config_features = data.pop("features", None)
     if "learners" not in data:
         _fail("describe the ensemble: give --learner (repeatable) or --config FILE.toml")
+    return _spec_from_dict(data, f" in {config}" if config else ""), config_features
+
+
+def _spec_from_dict(data: dict, where: str = "") -> EnsembleSpec:
+    """An ensemble from its table (``--config``, a sweep's specs); settings no learner or weight method reads are
+    refused (:func:`_refuse_unread`). ``where`` (`` in FILE``) goes into the error line."""
     try:
         spec = EnsembleSpec.from_dict(data)
     except (TypeError, AttributeError, KeyError) as exc:  # a value of a type no spec check foresaw
-        _fail(f"invalid ensemble description{f' in {config}' if config else ''}: {exc}")
+        _fail(f"invalid ensemble description{where}: {exc}")
     for learner, entry in zip(spec.learners, data["learners"]):
         _refuse_unread("learner", learner.algorithm, set(entry) - {"algorithm"}, ALGORITHMS[learner.algorithm].params)
     given_weights = dict(data.get("weights", {}))
     given_weights.pop("method", None)
     _refuse_unread("weight method", spec.weights.method, given_weights, WEIGHT_METHODS[spec.weights.method].params)
-    return spec, config_features
+    return spec
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -454,6 +460,46 @@ def evolve(env_id, policy, generations, population, children, exemplars, starts,
                                            metadata={"best_fitness": result.best_fitness, "seed": seed,
                                                      "config": {k: v for k, v in vars(config).items()}}))
     click.echo(json.dumps(summary, indent=2, ensure_ascii=False))
+
+
+@cli.command()
+@click.option("--config", required=True, type=click.Path(dir_okay=False), help="The sweep's TOML file (docs/cluster.md).")
+@click.option("--runs", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per spec (default: the file's runs).")
+@click.option("--jobs", type=click.IntRange(min=1), default=None, help="Threads (ray: CPUs per task). Results do not depend on it.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("results"), show_default=True)
+@click.option("--fresh", is_flag=True, help="Recompute, even a sweep stored in OUT/studies/ by an earlier run with the same arguments.")
+@click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True, help="This process, or Ray tasks (pip install 'amrls[ray]').")
+@click.option("--address", default=None, help="With --backend ray: a cluster to join (auto or HOST:PORT); none starts a local instance.")
+@click.option("--chunk", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per chunk (default 10).")
+def sweep(config, runs, jobs, out, fresh, backend, address, chunk):
+    """Run a grid of ensemble specs on one task over R seeded runs; write OUT/sweep-NAME/sweep.csv (one row per
+    spec and run), summary.json and summary.png. Stored and resumed as reproduce's studies are."""
+    from amrls.experiments import run_study
+    from amrls.experiments.chunks import make_backend
+    from amrls.experiments.sweep import parse_sweep, sweep_study, write_sweep
+    from amrls.utils.lock import exclusive_folder
+
+    import dataclasses
+
+    data = _read_config(config)
+    parsed = parse_sweep(data, name=Path(config).stem, max_runs=MAX_RUNS)
+    parsed = dataclasses.replace(parsed, runs=runs or parsed.runs)  # --runs overrides the file's
+    study = sweep_study(parsed, lambda description: _spec_from_dict(description, f" in {config}"))
+    _writable_folder(out)
+    try:
+        with exclusive_folder(out):
+            results, status = run_study(study, runs=parsed.runs, seed=parsed.seed, jobs=jobs, out=out, fresh=fresh,
+                                        backend=make_backend(backend, address, jobs), chunk=chunk)
+            folder = out / parsed.study_key
+            paths = write_sweep(folder, parsed, results)
+    except KeyboardInterrupt:
+        click.echo(f"amrls: finished chunks are kept in {out / 'studies'}; the same command resumes from them", err=True)
+        raise
+    click.echo(f"{parsed.study_key}: {len(parsed.specs)} specs x {parsed.runs} runs {status}; {paths['table']}")
+    summary = json.loads(paths["summary"].read_text())
+    for entry in summary["specs"]:
+        click.echo(f"  {entry['spec']:<32} final steps {entry['final_steps_mean']:9.4g} ± "
+                   f"{entry['final_steps_std']:<9.4g} success {100 * entry['success_share']:5.1f} %")
 
 
 @cli.command()

@@ -145,3 +145,20 @@ def test_a_killed_ray_driver_resumes_computing_only_the_missing_chunks(cluster, 
     assert without_cpu(records) == without_cpu(json.loads((local / "table-5.3" / "summary.json").read_text()))
     assert_same_outputs(out, local, [], ["maze-algorithms"])
     assert STUDIES["maze-algorithms"].size == 4
+
+
+def test_a_3x3_sweep_on_ray_writes_the_local_table(cluster, tmp_path, capsys):
+    """`amrls sweep` of a 3 × 3 grid through Ray, in chunks of one run: the local table, CPU seconds aside."""
+    from amrls.cli import main
+
+    from test_sweep import GRID, rows
+
+    config = tmp_path / "grid.toml"
+    config.write_text(GRID)
+    for backend in ("local", "ray"):
+        assert main(["sweep", "--config", str(config), "--out", str(tmp_path / backend), "--backend", backend,
+                     "--chunk", "1"]) == 0, capsys.readouterr().err
+    local, distributed = (rows(tmp_path / backend / "sweep-grid" / "sweep.csv") for backend in ("local", "ray"))
+    assert len(local) == 27
+    assert [{k: v for k, v in r.items() if k != "cpu_seconds"} for r in local] == \
+        [{k: v for k, v in r.items() if k != "cpu_seconds"} for r in distributed]

@@ -1,0 +1,138 @@
+"""``amrls sweep --config SWEEP.toml`` (``amrls.experiments.sweep``): a grid of ensemble specs over R seeded
+runs, one tidy row per spec and run, stored and resumed as a study; bad sweep files refused in one line."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from amrls.cli import main
+from amrls.experiments import store
+from amrls.experiments.sweep import MAX_SPECS, TABLE_COLUMNS
+
+GRID = """
+task = "maze"
+runs = 3
+episodes = 30
+[ensemble]
+learners = [{algorithm = "sarsa_lambda", alpha = 0.5, lam = 0.5}, {algorithm = "q_lambda", alpha = 0.5, lam = 0.5}]
+rule = "wmv"
+exploration = {kind = "epsilon_greedy", start = 0.1, rate = 0.95, schedule = "exponential"}
+[grid]
+rule = ["wmv", "wbc", "bc"]
+lam = [0.1, 0.5, 0.9]
+"""
+
+
+def run(capsys, *args) -> tuple[int, str, str]:
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def rows(path: Path) -> list[dict]:
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def sweep_file(tmp_path, text=GRID, name="grid") -> Path:
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def test_a_3x3_grid_writes_one_row_per_spec_and_run(capsys, tmp_path):
+    code, out, err = run(capsys, "sweep", "--config", sweep_file(tmp_path), "--out", tmp_path / "out")
+    assert code == 0, err
+    folder = tmp_path / "out" / "sweep-grid"
+    table = rows(folder / "sweep.csv")
+    assert list(table[0]) == ["spec", "rule", "lam", *TABLE_COLUMNS[1:]]
+    assert len(table) == 9 * 3
+    assert {(r["rule"], r["lam"]) for r in table} == {(rule, lam) for rule in ("wmv", "wbc", "bc")
+                                                      for lam in ("0.1", "0.5", "0.9")}
+    assert {r["spec"] for r in table} == {f"rule={rule} lam={lam}" for rule in ("wmv", "wbc", "bc")
+                                          for lam in ("0.1", "0.5", "0.9")}
+    # The table's numbers are the stored records' (the study is sweep-grid, one condition per spec).
+    with np.load(store.study_dir(tmp_path / "out", "sweep-grid") / "records.npz") as data:
+        labels = [c["label"] for c in json.loads((store.study_dir(tmp_path / "out", "sweep-grid") / "study.json")
+                                                  .read_text())["conditions"]]
+        k = labels.index("rule=wbc lam=0.9")
+        steps = data[f"{k}/steps"]
+    mine = [r for r in table if r["spec"] == "rule=wbc lam=0.9"]
+    assert [float(r["final_steps"]) for r in mine] == pytest.approx(steps[:, -10:].mean(axis=1))
+    assert [float(r["mean_steps"]) for r in mine] == pytest.approx(steps.mean(axis=1))
+    assert all(int(r["episodes"]) == 30 for r in table)
+    # Learning shows in the table: with every rule, λ = 0.9 ends far nearer the 20-step shortest path than λ = 0.1
+    # after 30 episodes (the maze's traces carry the goal's value back).
+    final = {(r["rule"], r["lam"]): [] for r in table}
+    for r in table:
+        final[r["rule"], r["lam"]].append(float(r["final_steps"]))
+    for rule in ("wmv", "wbc", "bc"):
+        assert np.mean(final[rule, "0.9"]) < 0.7 * np.mean(final[rule, "0.1"])
+    summary = json.loads((folder / "summary.json").read_text())
+    assert len(summary["specs"]) == 9 and summary["runs"] == 3
+    assert (folder / "summary.png").stat().st_size > 10_000
+    assert "sweep-grid: 9 specs x 3 runs ran" in out
+    # The same command again reuses the stored study: the same table.
+    before = (folder / "sweep.csv").read_bytes()
+    code, out, err = run(capsys, "sweep", "--config", sweep_file(tmp_path), "--out", tmp_path / "out")
+    assert code == 0 and "runs reused" in out and (folder / "sweep.csv").read_bytes() == before
+
+
+def test_a_control_task_sweep_with_learner_sets_and_weights(capsys, tmp_path):
+    text = """
+name = "pole"
+task = "cartpole"
+runs = 2
+episodes = 5
+max_steps = 200
+success_steps = 200
+[ensemble]
+learners = [{algorithm = "q_lambda", alpha = 0.1, lam = 0.7}]
+rule = "wmv"
+[grid]
+learners = [[{algorithm = "q_lambda", alpha = 0.1, lam = 0.7}],
+            [{algorithm = "q_lambda", alpha = 0.1, lam = 0.7}, {algorithm = "sarsa_lambda", alpha = 0.1, lam = 0.7}]]
+weights = ["fixed", {method = "accumulative"}]
+"""
+    code, out, err = run(capsys, "sweep", "--config", sweep_file(tmp_path, text), "--out", tmp_path)
+    assert code == 0, err
+    table = rows(tmp_path / "sweep-pole" / "sweep.csv")
+    assert len(table) == 4 * 2
+    assert {r["spec"] for r in table} == {f"learners={i} weights={w}" for i in (1, 2) for w in ("fixed", "accumulative")}
+    assert all(1 <= int(r["episodes"]) <= 5 and 1 <= float(r["mean_steps"]) <= 200 for r in table)
+
+
+BAD = {
+    "unknown key": ('speed = 3\n' + GRID, "unknown sweep keys: speed"),
+    "grid not a list": (GRID.replace('rule = ["wmv", "wbc", "bc"]', 'rule = "wmv"'), "grid rule must be a non-empty list"),
+    "unknown grid key": (GRID + 'colour = ["red"]\n', "grid key 'colour' is neither"),
+    "setting nobody reads": (GRID + 'beta = [0.1]\n', "no learner of the spec reads beta"),
+    "unknown rule": (GRID.replace('"bc"]', '"best"]'), "rule"),
+    "runs not an integer": (GRID.replace("runs = 3", 'runs = "many"'), "sweep runs must be an integer"),
+    "unknown task": (GRID.replace('task = "maze"', 'task = "chess"'), "chess"),
+    "no ensemble": ("[grid]\nrule = ['wmv']\n", "needs an [ensemble] table"),
+    "too many specs": (GRID + f"alpha = {[round(0.005 * i, 4) for i in range(1, 201)]}\ngamma = [0.9, 0.95]\n",
+                       f"at most {MAX_SPECS:,}"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_a_bad_sweep_file_is_one_error_line(capsys, tmp_path, case):
+    text, expected = BAD[case]
+    code, out, err = run(capsys, "sweep", "--config", sweep_file(tmp_path, text), "--out", tmp_path / "out")
+    assert code == 2 and "Traceback" not in err
+    assert len(err.splitlines()) == 1 and err.startswith("amrls: error: ") and expected in err, err
+    assert not (tmp_path / "out" / "studies").exists()
+
+
+def test_a_sweep_file_that_is_not_a_regular_file_is_refused(capsys, tmp_path):
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    code, out, err = run(capsys, "sweep", "--config", fifo)
+    assert code == 2 and "is not a regular file" in err and len(err.splitlines()) == 1
