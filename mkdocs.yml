@@ -29,6 +29,7 @@ nav:
   - GA policy search (GARL): evolution.md
   - Aircraft pitch control: pitch.md
   - Output files: outputs.md
+  - Running on a cluster (Ray): cluster.md
   - Beyond the dissertation: ensemble-quality.md
   - Bad input and limits: robustness.md
   - Feature maps: features.md

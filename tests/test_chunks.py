@@ -233,3 +233,14 @@ def test_a_killed_local_run_resumes_computing_only_the_missing_chunks(tmp_path):
     assert not (tmp_path / "resumed/studies/maze-lambda/chunks").exists()
     reproduce(["table-5.1"], runs=3, seed=0, jobs=1, out=tmp_path / "whole")
     assert_same_outputs(tmp_path / "resumed", tmp_path / "whole", ["table-5.1"], ["maze-lambda"])
+
+
+def test_backend_options_are_checked_in_one_line(capsys, monkeypatch, tmp_path):
+    from amrls.cli import main
+
+    assert main(["reproduce", "table-5.1", "--runs", "1", "--address", "auto", "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == "amrls: error: --address needs --backend ray\n"
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if Ray were not installed
+    assert main(["reproduce", "table-5.1", "--runs", "1", "--backend", "ray", "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == "amrls: error: the ray backend needs Ray: pip install 'amrls[ray]'\n"
+    assert not (tmp_path / "studies").exists()
