@@ -244,3 +244,21 @@ def test_backend_options_are_checked_in_one_line(capsys, monkeypatch, tmp_path):
     assert main(["reproduce", "table-5.1", "--runs", "1", "--backend", "ray", "--out", str(tmp_path)]) == 2
     assert capsys.readouterr().err == "amrls: error: the ray backend needs Ray: pip install 'amrls[ray]'\n"
     assert not (tmp_path / "studies").exists()
+
+
+def test_reproduce_refuses_an_interrupted_studys_chunks_of_other_runs(capsys, tmp_path):
+    from amrls.cli import main
+    from amrls.experiments import STUDIES
+    from amrls.experiments.chunks import evaluate_chunk
+
+    study = STUDIES["maze-lambda"]
+    key = store.study_key(study.key, study.conditions(), runs=1, seed=0)  # an interrupted `--runs 1`
+    chunks = ChunkStore(store.study_dir(tmp_path, study.key) / "chunks", key)
+    first = plan_chunks(study.key, study.conditions(), runs=1, chunk=10)[0]
+    chunks.save(first, evaluate_chunk(first, study.conditions()[first.label], 0, 1))
+    assert main(["reproduce", "table-5.1", "--runs", "2", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("amrls: error: ") and err.count("\n") == 1
+    assert "maze-lambda/chunks holds chunks of other runs than this command's" in err and "--fresh" in err
+    assert main(["reproduce", "table-5.1", "--runs", "2", "--out", str(tmp_path), "--fresh", "-q"]) == 0
+    assert not chunks.folder.exists()

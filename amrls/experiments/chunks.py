@@ -258,7 +258,8 @@ class ChunkStore:
         self._keyed = stored is not None  # the folder is made with the first chunk: a failed start leaves nothing
         if stored is not None and stored != key:
             raise ValueError(f"{self.folder} holds chunks of {self._differs(stored)} than this command's; "
-                             "resume with the same code and arguments, or pass --fresh to discard them")
+                             "resume with the same code and arguments, or delete that folder (or pass --fresh) "
+                             "to start the study over")
 
     def _stored_key(self) -> dict | None:
         try:
