@@ -162,3 +162,14 @@ def test_a_3x3_sweep_on_ray_writes_the_local_table(cluster, tmp_path, capsys):
     assert len(local) == 27
     assert [{k: v for k, v in r.items() if k != "cpu_seconds"} for r in local] == \
         [{k: v for k, v in r.items() if k != "cpu_seconds"} for r in distributed]
+
+
+def test_a_worker_running_other_code_is_refused(cluster, monkeypatch):
+    """The driver compares each result's code fingerprint with its own: here the driver's is made to differ."""
+    from amrls.experiments import chunks
+
+    monkeypatch.setattr(chunks, "code_fingerprint", lambda: "0" * 64)
+    conditions = {"a": partial(run_maze, SPEC, load_maze("amrls10x10"), episodes=2)}
+    with pytest.raises(ValueError, match=r"a Ray worker runs other amrls code \(fingerprint [0-9a-f]{12}\) than this "
+                                         r"driver \(000000000000\); install the same amrls on every node"):
+        run_conditions("other-code", conditions, runs=2, seed=0, jobs=None, chunk=1, backend=RayBackend())

@@ -292,7 +292,7 @@ class ChunkStore:
                 "fields": described, "first_run": chunk.first_run, "n_runs": chunk.n_runs}
         payload = {f"a/{name}": value for name, value in arrays.items()}
         payload["meta"] = np.array(json.dumps(meta, ensure_ascii=False))
-        return atomic_write(self.path(chunk), lambda handle: np.savez(handle, **payload), mode="wb")
+        return atomic_write(self.path(chunk), lambda handle: np.savez_compressed(handle, **payload), mode="wb")
 
     def load(self, chunk: Chunk):
         """The stored records of ``chunk``, or ``None`` (not there, or unreadable: it is computed again)."""
