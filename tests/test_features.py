@@ -24,6 +24,7 @@ import pytest
 from amrls.features import (
     BOXES,
     CMAC,
+    SECTIONS,
     GRID,
     HASHED_TILES,
     KIND_CODES,
@@ -459,6 +460,7 @@ MAPS = [
     FeatureMap.hashed_tiles([8 / 1.8, 8 / 0.14], 8, 4096),
     FeatureMap.hashed_tiles([7 / 30, 7 / 1, 7 / 30], 5, 1000),
     FeatureMap.cmac([-0.26, -0.0087, -0.26], [0.26, 0.0087, 0.26], 7, 5, 2048),
+    FeatureMap.sections([[-1.0, -0.2, 0.0, 0.5, 1.0], [0.0, 3.0], [-2.0, -1.0, 0.0, 1.0]]),
 ]
 
 
@@ -469,6 +471,8 @@ def random_observation(fm: FeatureMap, rng) -> np.ndarray:
         return rng.uniform([-2.6, -1.5, -0.25, -2.0], [2.6, 1.5, 0.25, 2.0])
     if fm.kind == "hashed_tiles":
         return rng.normal(0, 5, size=fm.dim)
+    if fm.kind == "sections":
+        return rng.uniform(-2.5, 3.5, size=fm.dim)
     low, high = np.array(fm.low), np.array(fm.high)
     return rng.uniform(low - 0.2 * (high - low), high + 0.2 * (high - low))
 
@@ -476,8 +480,8 @@ def random_observation(fm: FeatureMap, rng) -> np.ndarray:
 class TestDispatcher:
     def test_kind_codes(self):
         assert KIND_CODES == {"tabular": TABULAR, "boxes": BOXES, "grid": GRID, "tiles": TILES,
-                              "hashed_tiles": HASHED_TILES, "cmac": CMAC}
-        assert [fm.kind_code for fm in MAPS] == [0, 1, 2, 3, 3, 4, 4, 5]
+                              "hashed_tiles": HASHED_TILES, "cmac": CMAC, "sections": SECTIONS}
+        assert [fm.kind_code for fm in MAPS] == [0, 1, 2, 3, 3, 4, 4, 5, 6]
 
     def test_param_arrays(self):
         ints, floats = FeatureMap.tiles([-1.2, -0.07], [0.6, 0.07], 9, 10).param_arrays()
@@ -503,9 +507,10 @@ class TestDispatcher:
         compiled = compile_feature_maps(MAPS)
         m = len(MAPS)
         assert compiled.int_params.shape == (m, enc.N_INT_PARAMS)
-        assert compiled.float_params.shape == (m, 6)  # the 3-D tiles' low + high, the others zero-padded
-        assert compiled.n_features.tolist() == [fm.n_features for fm in MAPS]
-        assert compiled.n_active.tolist() == [1, 1, 1, 10, 5, 8, 5, 5]
+        # the sections' 3 counts and 5 + 2 + 4 boundaries, the others zero-padded
+        assert compiled.float_params.shape == (m, 14)
+        assert compiled.n_features.tolist() == [fm.n_features for fm in MAPS] and MAPS[-1].n_features == 4 * 1 * 3
+        assert compiled.n_active.tolist() == [1, 1, 1, 10, 5, 8, 5, 5, 1]
         features = np.zeros((m, compiled.n_active.max()), dtype=np.int64)
         rng = np.random.default_rng(7)
         for _ in range(50):

@@ -43,7 +43,7 @@ def test_a_module_without_the_protocol_is_refused_with_what_is_missing():
 
 def test_unknown_tasks_and_parameters_raise_instead_of_running_another_task():
     spec = EnsembleSpec(GREEDY_SARSA[:1])
-    with pytest.raises(ValueError, match="unknown task 'nope'; registered tasks: cartpole, double_integrator"):
+    with pytest.raises(ValueError, match="unknown task 'nope'; registered tasks: altitude, cartpole, double_integrator"):
         run_control(spec, "nope", runs=1, max_episodes=1, episode_cap=1)
     with pytest.raises(ValueError, match="has no parameter 'mass'"):
         get_task("cartpole").make(mass=2.0)

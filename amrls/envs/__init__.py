@@ -6,7 +6,8 @@ the cart-pole of §5.3 (:mod:`amrls.envs.cartpole`) and the mountain car of
 §5.4 (:mod:`amrls.envs.mountain_car`), with their Gymnasium wrappers
 ``amrls/CartPole-v0`` and ``amrls/MountainCar-v0`` in
 :mod:`amrls.envs.classic_gym`; the aircraft pitch control of §5.5.1
-(:mod:`amrls.envs.pitch`, ``amrls/Pitch-v0``, a :class:`TaskEnv`); the pursuit domain of §5.2
+(:mod:`amrls.envs.pitch`, ``amrls/Pitch-v0``, a :class:`TaskEnv`); the Boeing 747 altitude
+control of §5.5.2 (:mod:`amrls.envs.altitude`, ``amrls/Altitude-v0``, a :class:`TaskEnv`); the pursuit domain of §5.2
 (:mod:`amrls.envs.pursuit`, compiled dynamics and state codings) with its
 PettingZoo ``PursuitEnv`` (:mod:`amrls.envs.pursuit_pz`).
 
@@ -45,17 +46,18 @@ from amrls.envs.pursuit import (
     random_baseline,
     relative_state,
 )
-from amrls.envs import cartpole, mountain_car, pitch
+from amrls.envs import altitude, cartpole, mountain_car, pitch
 from amrls.envs.protocol import TASKS, Task, TaskInfo, get_task, register_task
 
 # The control tasks of the compiled loop and of TaskEnv (amrls.envs.protocol): one line a task.
-for _task_module in (cartpole, mountain_car, pitch):
+for _task_module in (cartpole, mountain_car, pitch, altitude):
     register_task(_task_module)
 
 from amrls.envs.classic_gym import CartPoleEnv, MountainCarEnv, TaskEnv  # noqa: E402 (after the registrations)
 
 __all__ = [
     "ACTION_NAMES",
+    "ALTITUDE_ENV_ID",
     "CARTPOLE_ENV_ID",
     "CartPoleEnv",
     "MOUNTAIN_CAR_ENV_ID",
@@ -100,6 +102,7 @@ MAZE_ENV_ID = "amrls/Maze-v0"
 CARTPOLE_ENV_ID = "amrls/CartPole-v0"
 MOUNTAIN_CAR_ENV_ID = "amrls/MountainCar-v0"
 PITCH_ENV_ID = "amrls/Pitch-v0"
+ALTITUDE_ENV_ID = "amrls/Altitude-v0"
 
 
 def __getattr__(name: str):
@@ -122,6 +125,9 @@ def register_envs() -> None:
     :func:`amrls.envs.pitch.success_steps` = 5,500 (a success, §5.5.1).
     ``gymnasium.make("amrls/Pitch-v0", theta0=0.0, theta_ref=0.2)`` is the
     step-command variant (any parameter of :data:`amrls.envs.pitch.PARAMETERS`).
+    ``amrls/Altitude-v0`` episodes are truncated after
+    :func:`amrls.envs.altitude.success_steps` = 5,000 (a success, §5.5.2); its
+    parameters are those of :data:`amrls.envs.altitude.PARAMETERS`.
     """
     import gymnasium
 
@@ -149,6 +155,13 @@ def register_envs() -> None:
             entry_point="amrls.envs.classic_gym:TaskEnv",
             kwargs={"task": "pitch"},
             max_episode_steps=pitch.success_steps(pitch.DEFAULT_PARAMS),
+        )
+    if ALTITUDE_ENV_ID not in gymnasium.registry:  # the generic TaskEnv; episodes succeed at 5,000 steps (100 s)
+        gymnasium.register(
+            id=ALTITUDE_ENV_ID,
+            entry_point="amrls.envs.classic_gym:TaskEnv",
+            kwargs={"task": "altitude"},
+            max_episode_steps=altitude.success_steps(altitude.DEFAULT_PARAMS),
         )
 
 

@@ -84,10 +84,8 @@ import math
 
 import numpy as np
 
+from amrls.envs.flight import GRAD, approach_reward
 from amrls.utils.jit import kernel
-
-GRAD = math.pi / 180
-"""The dissertation's "grad": one degree in radians."""
 
 # §5.5.1.
 A_MATRIX = ((-0.313, 56.7, 0.0), (-0.0139, -0.426, 0.0), (0.0, 56.7, 0.0))
@@ -287,11 +285,6 @@ def reward(params, state, action, next_state):
         return params[P_FAILURE_REWARD]
     e = next_state[2] - params[P_THETA_REF]
     e_dot = params[P_A32] * next_state[1]  # ė = θ̇ = a32·q
-    r = params[P_STEP_REWARD]
-    if e * e_dot < 0.0:
-        r += params[P_TOWARD_REWARD]
-    else:
-        r -= params[P_TOWARD_REWARD]
-    if abs(e) < params[P_BAND]:
-        r += params[P_BAND_REWARD]
+    r = approach_reward(e, e_dot, params[P_STEP_REWARD], params[P_TOWARD_REWARD], params[P_BAND],
+                        params[P_BAND_REWARD])
     return r - params[P_ERROR_COST] * abs(e) / params[P_THETA_LIMIT]

@@ -1,7 +1,7 @@
 """Feature maps: an observation → a short list of active binary features (Eq. 2.9, §2.2.2, §3.4.9).
 
 Compiled encoders live in :mod:`amrls.features.encoders` (``tabular``,
-``boxes_162``, ``uniform_grid``, ``tile_code``, ``hashed_tiles``, ``cmac`` and the
+``boxes_162``, ``uniform_grid``, ``tile_code``, ``hashed_tiles``, ``cmac``, ``sections`` and the
 dispatcher ``encode``); :class:`FeatureMap` describes one map in Python and
 lowers it to the dispatcher's arrays; :data:`FEATURE_KINDS` names the kinds,
 their parameters and aliases. See docs/features.md.
@@ -17,6 +17,7 @@ from amrls.features.encoders import (
     I_N_TILINGS,
     I_SIZE,
     N_BOXES,
+    SECTIONS,
     N_INT_PARAMS,
     TABULAR,
     TILES,
@@ -24,6 +25,7 @@ from amrls.features.encoders import (
     cmac,
     encode,
     hashed_tiles,
+    sections,
     tabular,
     tile_code,
     uniform_grid,
@@ -48,6 +50,7 @@ from amrls.features.maps import (
 __all__ = [
     "BOXES",
     "CMAC",
+    "SECTIONS",
     "FEATURE_KINDS",
     "GRID",
     "HASHED_TILES",
@@ -76,6 +79,7 @@ __all__ = [
     "feature_map_for_box",
     "hashed_tiles",
     "resolve_kind",
+    "sections",
     "tabular",
     "tile_code",
     "uniform_grid",

@@ -31,6 +31,8 @@ The encoders
 * :func:`cmac` — Albus's CMAC of §2.2.3 / §5.5.1: ``m_n`` layers of cells over
   uniform sections (the cells of :func:`tile_code`), the conceptual address
   mapped into a physical memory of size m by the Fibonacci hash.
+* :func:`sections` — the cell of a product of per-variable sections with given
+  boundaries (Table 5.16's divisions of the altitude task, §5.5.2).
 * :func:`encode` — one dispatcher over all kinds driven by integer codes and
   parameter arrays, so a compiled loop can give each learner its own map.
 """
@@ -51,6 +53,7 @@ GRID = 2
 TILES = 3
 HASHED_TILES = 4
 CMAC = 5
+SECTIONS = 6
 
 # Columns of a map's integer parameter row (``FeatureMap.param_arrays``).
 I_DIM = 0  # number of observation components the map reads
@@ -387,6 +390,39 @@ def cmac(obs, low, high, n_tilings, n_partitions, table_size, out):
 
 
 @kernel
+def sections(obs, d, edges, out):
+    """The cell of a product of sections: variable j is cut at its own boundaries (§5.5.2, Table 5.16).
+
+    ``edges`` holds, for each of the ``d`` variables in turn, its number of
+    sections ``n_j`` and then its ``n_j + 1`` increasing boundaries
+    ``e_0 < e_1 < … < e_n``: ``[n_0, e_0 … e_n0, n_1, …]`` (the layout of
+    ``FeatureMap.param_arrays`` for kind ``sections``). Section c is
+    ``[e_c, e_(c+1))``, closed below and open above, and the last one is closed,
+    ``[e_(n−1), e_n]``, as Table 5.16 writes them; a value outside
+    ``[e_0, e_n]`` is clipped into the first or last section. The single active
+    feature is the row-major flat index ``Σ_j c_j · Π_(i>j) n_i`` (as
+    ``numpy.ravel_multi_index``); there are ``Π_j n_j`` features. Returns 1, or
+    0 when a component is NaN.
+    """
+    if out.shape[0] < 1:
+        return -1
+    flat = 0
+    pos = 0
+    for j in range(d):
+        n = int(edges[pos])
+        x = obs[j]
+        if x != x:
+            return 0
+        c = 0
+        while c < n - 1 and x >= edges[pos + 2 + c]:  # past the boundary e_(c+1): the next section
+            c += 1
+        flat = flat * n + c
+        pos += n + 2
+    out[0] = flat
+    return 1
+
+
+@kernel
 def encode(kind, int_params, float_params, obs, out):
     """Encode ``obs`` with the map described by ``(kind, int_params, float_params)``; returns the count.
 
@@ -394,7 +430,7 @@ def encode(kind, int_params, float_params, obs, out):
     ``compile_feature_maps``). ``int_params``: ``[d, N_p, N_t, size]`` (columns
     ``I_DIM, I_N_PARTITIONS, I_N_TILINGS, I_SIZE``). ``float_params``: ``low[0..d)``
     then ``high[0..d)`` for grid, tiles and cmac, ``scale[0..d)`` for hashed tiles,
-    unused for tabular and boxes; a longer (padded) row is fine. ``obs`` is a
+    each variable's section count and boundaries for sections (:func:`sections`), unused for tabular and boxes; a longer (padded) row is fine. ``obs`` is a
     float64 array: the state index at ``obs[0]`` for tabular, ``(x, ẋ, θ, θ̇)``
     for boxes.
     """
@@ -414,6 +450,8 @@ def encode(kind, int_params, float_params, obs, out):
     if kind == CMAC:
         return cmac(obs, float_params[:d], float_params[d : 2 * d], int_params[I_N_TILINGS],
                     int_params[I_N_PARTITIONS], int_params[I_SIZE], out)
+    if kind == SECTIONS:
+        return sections(obs, d, float_params, out)
     return -1
 
 

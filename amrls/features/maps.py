@@ -65,6 +65,8 @@ FEATURE_KINDS: dict[str, FeatureKind] = {
                         "hashed into table_size (m) cells, §2.2.3 / §5.5.1",
                         ("low", "high", "n_partitions", "n_tilings", "table_size"), ("low", "high"),
                         "low, high from the space's bounds", ("albus_cmac",)),
+    "sections": FeatureKind(enc.SECTIONS, "the cell of a product of sections, each variable cut at its own "
+                            "boundaries (Table 5.16 of §5.5.2)", ("edges",), aliases=("divisions",)),
 }
 KINDS = tuple(FEATURE_KINDS)
 KIND_CODES = {name: kind.code for name, kind in FEATURE_KINDS.items()}  # name -> encoder code
@@ -144,6 +146,10 @@ class FeatureMap:
     table_size:
         hashed_tiles, cmac: the size ``m`` of the physical memory the tiles
         are hashed into (≤ 2^31 − 1).
+    edges:
+        sections: per observation component, its increasing section
+        boundaries ``(e_0, …, e_n)`` (n sections, ``[e_c, e_(c+1))``, the last
+        closed; outside ``[e_0, e_n]`` clipped), :func:`amrls.features.encoders.sections`.
 
     Parameters a kind does not use (``FeatureKind.params``) must be left at ``None``.
     """
@@ -156,6 +162,7 @@ class FeatureMap:
     n_tilings: int | None = None
     scale: tuple[float, ...] | None = None
     table_size: int | None = None
+    edges: tuple[tuple[float, ...], ...] | None = None
 
     def __post_init__(self) -> None:
         kind = resolve_kind(self.kind)
@@ -198,7 +205,9 @@ class FeatureMap:
             object.__setattr__(
                 self, "table_size", _positive_int("table_size", self.table_size, enc.MAX_TABLE_SIZE)
             )
-        if "n_partitions" in params and self.n_features > MAX_FEATURES:  # N_p^d grows fast; a hash has table_size
+        if "edges" in params:
+            object.__setattr__(self, "edges", _edges(self.edges))
+        if ("n_partitions" in params or "edges" in params) and self.n_features > MAX_FEATURES:  # N_p^d grows fast; a hash has table_size
             raise ValueError(
                 f"this {kind} map has {self.n_features} features, more than the {MAX_FEATURES} a learner can index "
                 f"(int32 traces); use fewer partitions or kind='hashed_tiles' with a table_size"
@@ -217,6 +226,8 @@ class FeatureMap:
             return 1
         if self.kind == "boxes":
             return CARTPOLE_DIM
+        if self.kind == "sections":
+            return len(self.edges)
         return len(self.scale if self.kind == "hashed_tiles" else self.low)
 
     @property
@@ -234,6 +245,8 @@ class FeatureMap:
             return self.n_partitions ** self.dim
         if self.kind == "tiles":
             return self.n_tilings * (self.n_partitions + 1) ** self.dim
+        if self.kind == "sections":
+            return math.prod(len(e) - 1 for e in self.edges)
         return self.table_size
 
     @property
@@ -251,6 +264,8 @@ class FeatureMap:
             return f"grid(N_p={self.n_partitions})"
         if self.kind == "tiles":
             return f"tiles(N_t={self.n_tilings}, N_p={self.n_partitions})"
+        if self.kind == "sections":
+            return "sections(" + "×".join(str(len(e) - 1) for e in self.edges) + ")"
         if self.kind == "cmac":
             return f"cmac(m_n={self.n_tilings}, sections={self.n_partitions}, m={self.table_size})"
         return f"hashed_tiles(N_t={self.n_tilings}, m={self.table_size})"
@@ -263,7 +278,8 @@ class FeatureMap:
         with ``d = dim``, ``N_p = n_partitions`` (0 when unused), ``N_t = n_active``
         and ``size = n_states`` (tabular) or ``table_size`` (hashed_tiles, cmac), else 0.
         ``float_params`` (float64): ``low + high`` (length 2d) for grid, tiles and cmac,
-        ``scale`` (length d) for hashed_tiles, a single 0 for tabular and boxes.
+        ``scale`` (length d) for hashed_tiles, ``[n_0, e_0 … e_n0, n_1, …]`` for sections
+        (:func:`amrls.features.encoders.sections`), a single 0 for tabular and boxes.
         """
         ints = np.zeros(enc.N_INT_PARAMS, dtype=np.int64)
         ints[enc.I_DIM] = self.dim
@@ -274,6 +290,8 @@ class FeatureMap:
             floats = np.array(self.low + self.high, dtype=np.float64)
         elif self.scale is not None:
             floats = np.array(self.scale, dtype=np.float64)
+        elif self.edges is not None:
+            floats = np.array([v for e in self.edges for v in (len(e) - 1, *e)], dtype=np.float64)
         else:
             floats = np.zeros(1)
         return ints, floats
@@ -324,6 +342,8 @@ class FeatureMap:
         elif self.kind == "cmac":
             low, high = np.array(self.low), np.array(self.high)
             count = enc.cmac(x, low, high, self.n_tilings, self.n_partitions, self.table_size, out)
+        elif self.kind == "sections":
+            count = enc.sections(x, self.dim, self.param_arrays()[1], out)
         else:
             count = enc.hashed_tiles(x, np.array(self.scale), self.n_tilings, self.table_size, out)
         if count < 0:  # cannot happen: out is sized from n_active
@@ -338,7 +358,9 @@ class FeatureMap:
         data: dict = {"kind": self.kind}
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name != "kind" and value is not None:
+            if f.name == "edges" and value is not None:
+                data[f.name] = [list(e) for e in value]
+            elif f.name != "kind" and value is not None:
                 data[f.name] = list(value) if isinstance(value, tuple) else value
         return data
 
@@ -380,6 +402,11 @@ class FeatureMap:
     def cmac(cls, low, high, n_partitions: int, n_tilings: int, table_size: int) -> "FeatureMap":
         """Albus's CMAC: ``n_tilings`` = m_n neighbours over ``n_partitions`` sections, ``table_size`` = m."""
         return cls("cmac", low=low, high=high, n_partitions=n_partitions, n_tilings=n_tilings, table_size=table_size)
+
+    @classmethod
+    def sections(cls, edges) -> "FeatureMap":
+        """Each variable cut at its own boundaries: ``edges[j] = (e_0, …, e_n)`` for component j (Table 5.16)."""
+        return cls("sections", edges=edges)
 
     @property
     def conceptual_size(self) -> int:
@@ -467,6 +494,19 @@ def cmac_collisions(fmap: FeatureMap, points_per_dim: int = 35) -> CmacCollision
                           inner / len(grid))
 
 
+def _edges(value) -> tuple[tuple[float, ...], ...]:
+    """Validate a sections map's boundaries: one increasing, finite sequence of ≥ 2 numbers per component."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) == 0:
+        raise ValueError(f"edges must be one sequence of boundaries per observation component, got {value!r}")
+    edges = []
+    for j, e in enumerate(value):
+        e = _vector(f"edges[{j}]", e)
+        if len(e) < 2 or any(not a < b for a, b in zip(e, e[1:])):
+            raise ValueError(f"edges[{j}] must be at least 2 increasing boundaries, got {list(e)}")
+        edges.append(e)
+    return tuple(edges)
+
+
 def _build(kind: str, params: dict) -> FeatureMap:
     allowed = {f.name for f in fields(FeatureMap)} - {"kind"}
     unknown = set(params) - allowed
@@ -520,6 +560,11 @@ def feature_map_for_box(space, kind: str, **params) -> FeatureMap:
         if d != CARTPOLE_DIM:
             raise ValueError(f"Barto's boxes read the cart-pole state (x, ẋ, θ, θ̇); this space has {d} components")
         return _build(kind, params)
+    if kind == "sections":  # its boundaries are its own, not the space's
+        fmap = _build(kind, params)
+        if fmap.dim != d:
+            raise ValueError(f"the map reads {fmap.dim} components but the observation space has {d}")
+        return fmap
 
     low = params.pop("low", None)
     high = params.pop("high", None)
