@@ -4,7 +4,8 @@ Lines: (a) one SARSA(λ) learner on the maze; (b) AMRLS of three SARSA(λ)
 learners with WBC and accumulative weights; each for one run on one core and
 for R runs on all cores; cart-pole AMRLS (three learners on the 162 boxes),
 mountain-car SARSA(λ) on 10 tilings, pitch-control AMRLS (three learners on
-the CMAC of §5.5.1) and the pursuit domain. The reference is
+the CMAC of §5.5.1), altitude-control AMRLS (three SARSA(λ) on the 233,280-entry
+table of §5.5.2, beside a dense-trace NumPy SARSA(λ) on the same task) and the pursuit domain. The reference is
 the same single SARSA(λ) learner written as an ordinary NumPy program (a
 Python loop over steps, dense trace matrix updated with array operations),
 which is how it is usually written.
@@ -149,6 +150,7 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
                                          (f"pitch AMRLS SARSA+Q+R CMAC, {runs} runs, {cores} cores", runs, cores)):
         lines.append((name, _control_line(pitch_spec, "pitch", pitch.default_features(), pitch_runs, pitch_episodes,
                                           pitch_cap, pitch_jobs)))
+    lines.extend(altitude_lines(runs, cores, quick))
     # Two predators, each an AMRLS of three Q(λ) learners with MV, on the 10×10 pursuit domain.
     from amrls.runner.pursuit import bench_pursuit
 
@@ -156,6 +158,69 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
     print_step_overhead(step_overhead(steps=5_000 if quick else 50_000))
     print_garl_lines(quick)
     return list(lines)
+
+
+# -- the altitude task (§5.5.2): a 233,280-entry table, where sparse traces should pay ----------------------------
+ALTITUDE_AMRLS = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.99, lam=lam) for lam in (0.8, 0.5, 0.3)),
+                              rule="wmv", exploration=ExplorationSpec(start=0.1, rate=0.99, schedule="exponential"))
+"""AMRLS of three SARSA(λ) learners (λ = 0.8, 0.5, 0.3, Figure 5.20's) with WMV on Table 5.16."""
+
+
+def numpy_altitude_sarsa(steps: int, alpha=0.1, gamma=0.99, lam=0.8, seed=0) -> int:
+    """One SARSA(λ) learner on the altitude task as a plain NumPy program with a *dense* trace table (15,552 × 15,
+    decayed and applied in full every step); ε = 0.1; returns the env steps taken (episodes restart on failure)."""
+    from amrls.envs import altitude
+
+    params, fmap = altitude.DEFAULT_PARAMS, altitude.default_features()
+    rng = np.random.default_rng(seed)
+    Q = np.zeros((fmap.n_features, altitude.N_ACTIONS))
+    E = np.zeros_like(Q)
+    now, nxt, obs = np.zeros(altitude.STATE_SIZE), np.zeros(altitude.STATE_SIZE), np.zeros(altitude.OBS_SIZE)
+
+    def choose(s):
+        if rng.random() < 0.1:
+            return int(rng.integers(altitude.N_ACTIONS))
+        return int(rng.choice(np.flatnonzero(Q[s] == Q[s].max())))
+
+    altitude.initial(params, np.zeros(0), now)
+    altitude.observation(params, now, obs)
+    s = int(fmap.encode(obs)[0])
+    a = choose(s)
+    for _ in range(steps):
+        altitude.transition(params, now, a, nxt)
+        r, done = altitude.reward(params, now, a, nxt), altitude.terminal(params, nxt)
+        altitude.observation(params, nxt, obs)
+        s1 = int(fmap.encode(obs)[0])
+        a1 = choose(s1)
+        delta = r + (0.0 if done else gamma * Q[s1, a1]) - Q[s, a]
+        E[s, a] += 1.0
+        Q += alpha * delta * E
+        E *= gamma * lam
+        if done:
+            E[:] = 0.0
+            altitude.initial(params, np.zeros(0), nxt)
+            altitude.observation(params, nxt, obs)
+            s1 = int(fmap.encode(obs)[0])
+            a1 = choose(s1)
+        now, nxt = nxt, now
+        s, a = s1, a1
+    return steps
+
+
+def altitude_lines(runs: int, cores: int, quick: bool = False) -> list[tuple[str, Rates]]:
+    """Altitude AMRLS env-steps/s (3 × SARSA(λ) on Table 5.16, live-trace lists) on 1 core and on all, and the dense-
+    trace NumPy SARSA(λ) on the same task measured in the same run (its rate shows what a sweep of 233,280 entries
+    per step costs)."""
+    from amrls.envs import altitude
+
+    fmap, cap = altitude.default_features(), altitude.success_steps(altitude.DEFAULT_PARAMS)
+    episodes = 10 if quick else 40
+    dense = measure_rates(lambda: numpy_altitude_sarsa(200 if quick else 1000), repeats=1 if quick else 3)
+    return [("altitude NumPy SARSA(λ), dense 233,280 traces, 1 core", dense),
+            ("altitude AMRLS 3×SARSA(λ) Table 5.16, 1 core", _control_line(ALTITUDE_AMRLS, "altitude", fmap, 2,
+                                                                          episodes, cap, 1)),
+            (f"altitude AMRLS 3×SARSA(λ) Table 5.16, {runs} runs, {cores} cores",
+             _control_line(ALTITUDE_AMRLS, "altitude", fmap, runs, episodes, cap, cores))]
 
 
 class PrintedLines(list):

@@ -68,7 +68,7 @@ def test_registry_has_every_maze_experiment():
     assert set(ALL_IDS) <= set(EXPERIMENTS)
     for exp_id, exp in EXPERIMENTS.items():
         assert exp.id == exp_id
-        assert exp.studies and all(key in STUDIES for key in exp.studies)
+        assert all(key in STUDIES for key in exp.studies)  # none: a designed controller (figure-5.21)
         assert (exp.figures is not None) == exp_id.startswith("figure")
     assert set(STUDY_SIZES) == set(STUDIES)
 

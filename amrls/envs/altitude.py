@@ -308,10 +308,16 @@ def initial(params, u, state):
 
 
 @kernel
-def transition(params, state, action, next_state):
-    """:func:`altitude_step` under the elevator angle of ``action``; the step count advances by one."""
-    altitude_step(params, state, elevator(params, action), next_state)
+def continuous_transition(params, state, delta, next_state):
+    """:func:`altitude_step` under any elevator angle ``delta`` (rad); the step count advances by one."""
+    altitude_step(params, state, delta, next_state)
     next_state[N_STATE] = state[N_STATE] + 1.0
+
+
+@kernel
+def transition(params, state, action, next_state):
+    """:func:`continuous_transition` under the elevator angle of ``action`` (Eq. 5.8)."""
+    continuous_transition(params, state, elevator(params, action), next_state)
 
 
 @kernel

@@ -3,11 +3,19 @@
 
 * :func:`approach_reward` — the reward listing after Eq. 5.9 for a task's error e
   and its rate ė (the altitude h and ḣ; the pitch task's θ − θ_ref and θ̇).
+* :func:`simulate` — any controller ``obs → δ_e`` flown on a task's Euler model
+  from its start (learned greedy policies, LQR, no input, random actions).
+* :func:`step_metrics` — every response measured the same way, with
+  python-control's ``step_info`` conventions (overshoot, rise, 2 % settling,
+  steady-state error, effort, damping ratio).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Callable, NamedTuple
+
+import numpy as np
 
 from amrls.utils.jit import kernel
 
@@ -31,3 +39,105 @@ def approach_reward(error, rate, base, toward, band, band_reward):
     if abs(error) < band:
         r += band_reward
     return r
+
+
+# --------------------------------------------------------------------------- closed-loop flights and step metrics
+
+SETTLING_THRESHOLD = 0.02
+"""2 % settling band (python-control's default)."""
+RISE_LIMITS = (0.1, 0.9)
+"""10–90 % rise time (python-control's default)."""
+FINAL_WINDOW = 1.0
+"""Seconds at the end of a response averaged for its final value (so a small limit cycle does not move it)."""
+
+
+def control_module():
+    """python-control, an optional dependency (``pip install 'amrls[control]'``): one clear error if it is missing."""
+    try:
+        import control
+    except ImportError:  # an optional dependency
+        raise ValueError("the classical baselines and step metrics need python-control: pip install 'amrls[control]'"
+                         ) from None
+    return control
+
+
+def simulate(module, params, controller: Callable[[np.ndarray], float], seconds: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Fly ``controller`` (``obs → δ_e`` in rad, any value) on a task from its start for ``seconds``.
+
+    ``module`` is an aircraft task module (:mod:`amrls.envs.pitch`,
+    :mod:`amrls.envs.altitude`): its ``initial``, ``observation`` and ``failed``,
+    and ``continuous_transition(params, state, delta, next_state)``, the task's
+    Euler step under an elevator angle δ_e that need not be one of its actions
+    (the task's ``transition`` is it under the action's angle). Returns
+    ``(t, states, delta, failed_at)``: ``t`` and ``states`` (``STATE_SIZE``
+    columns) with ``n + 1`` samples every τ from t = 0, ``delta[k]`` (``n``)
+    applied from ``t[k]`` to ``t[k+1]``, and the time of the first state the task
+    calls a failure (NaN if none). The flight goes on past a failure, so a figure
+    can show what follows; the task's episode would end there.
+    """
+    tau = params[module.P_TAU]
+    n = int(round(seconds / tau))
+    states = np.zeros((n + 1, module.STATE_SIZE))
+    delta = np.zeros(n)
+    module.initial(params, np.zeros(1), states[0])
+    obs = np.zeros(module.OBS_SIZE)
+    failed_at = math.nan
+    for k in range(n):
+        module.observation(params, states[k], obs)
+        delta[k] = controller(obs)
+        module.continuous_transition(params, states[k], delta[k], states[k + 1])
+        if math.isnan(failed_at) and module.failed(params, states[k + 1]):
+            failed_at = (k + 1) * tau
+    return np.arange(n + 1) * tau, states, delta, failed_at
+
+
+class StepMetrics(NamedTuple):
+    """What :func:`step_metrics` measures (times in s, overshoot and error in %, effort in rad²·s, ζ no unit)."""
+
+    overshoot: float
+    rise_time: float
+    settling_time: float
+    steady_state_error: float
+    effort: float
+    damping_ratio: float
+
+
+def damping_from_overshoot(overshoot: float) -> float:
+    """The damping ratio of the second-order system with this overshoot (%): ``ζ = −ln M / √(π² + ln² M)``, M = OS/100.
+
+    1.0 for no overshoot (the response is then at least critically damped, ζ ≥ 1);
+    NaN for a NaN overshoot.
+    """
+    if not math.isfinite(overshoot):
+        return math.nan
+    if overshoot <= 0.0:
+        return 1.0
+    log_m = math.log(overshoot / 100.0)
+    return -log_m / math.sqrt(math.pi ** 2 + log_m ** 2)
+
+
+def step_metrics(t: np.ndarray, y: np.ndarray, reference: float, delta: np.ndarray, tau: float) -> StepMetrics:
+    """Overshoot, 10–90 % rise time, 2 % settling time (``control.step_info``), steady-state error, effort, ζ.
+
+    ``y`` is a step response towards ``reference`` from 0 (either sign). Its
+    final value is the mean of its last :data:`FINAL_WINDOW` s (passed to
+    ``step_info`` as ``yfinal``); the steady-state error is ``|reference −
+    final| / |reference|`` in %, the control effort ``∫ δ_e² dt = Σ δ_e² · TAU``,
+    and the damping ratio that of the second-order system with the measured
+    overshoot (:func:`damping_from_overshoot`; 1.0: no overshoot). The same for
+    every controller, learned or designed, on the pitch and the altitude task.
+    """
+    if reference == 0 or not math.isfinite(reference):
+        raise ValueError(f"a step response needs a nonzero finite step, got {reference}")
+    control = control_module()
+    t, y = np.asarray(t, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    window = max(1, int(round(FINAL_WINDOW / tau)))
+    final = float(y[-window:].mean())
+    info = control.step_info(y, T=t, yfinal=final, SettlingTimeThreshold=SETTLING_THRESHOLD,
+                             RiseTimeLimits=RISE_LIMITS)
+    error = abs(reference - final) / abs(reference) * 100.0
+    effort = float(np.sum(np.asarray(delta, dtype=np.float64) ** 2) * tau)
+    overshoot = float(info["Overshoot"])
+    return StepMetrics(overshoot, float(info["RiseTime"]), float(info["SettlingTime"]), error, effort,
+                       damping_from_overshoot(overshoot))

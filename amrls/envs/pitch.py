@@ -260,10 +260,16 @@ def initial(params, u, state):
 
 
 @kernel
-def transition(params, state, action, next_state):
-    """:func:`pitch_step` under the elevator angle of ``action``; the step count advances by one."""
-    alpha, q, theta = pitch_step(params, state[0], state[1], state[2], elevator(params, action))
+def continuous_transition(params, state, delta, next_state):
+    """:func:`pitch_step` under any elevator angle ``delta`` (rad); the step count advances by one."""
+    alpha, q, theta = pitch_step(params, state[0], state[1], state[2], delta)
     next_state[0], next_state[1], next_state[2], next_state[3] = alpha, q, theta, state[3] + 1.0
+
+
+@kernel
+def transition(params, state, action, next_state):
+    """:func:`continuous_transition` under the elevator angle of ``action``."""
+    continuous_transition(params, state, elevator(params, action), next_state)
 
 
 @kernel

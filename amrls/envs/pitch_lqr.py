@@ -18,9 +18,10 @@ simulated on the *same* Euler discretisation as the learners
 * ``unsaturated``: δ_e as computed, any size (the reference design).
 
 :func:`rollout` runs any controller — a learned greedy policy, LQR, no input,
-random actions — from the task's start for a fixed time, and
-:func:`step_metrics` measures every response the same way, with
-python-control's ``step_info`` conventions.
+random actions — from the task's start for a fixed time
+(:func:`amrls.envs.flight.simulate`), and :func:`step_metrics`
+(:mod:`amrls.envs.flight`, shared with the altitude task) measures every
+response the same way, with python-control's ``step_info`` conventions.
 """
 
 from __future__ import annotations
@@ -31,6 +32,15 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from amrls.envs import pitch
+from amrls.envs.flight import (  # noqa: F401  (StepMetrics, step_metrics and the constants are this module's API too)
+    FINAL_WINDOW,
+    RISE_LIMITS,
+    SETTLING_THRESHOLD,
+    StepMetrics,
+    control_module,
+    simulate,
+    step_metrics,
+)
 
 LQR_P = 50.0
 """CTMS's weight on θ² (``Q = p·CᵀC``)."""
@@ -38,20 +48,6 @@ LQR_R = 1.0
 """Weight on δ_e²."""
 C_THETA = np.array([[0.0, 0.0, 1.0]])
 """The output θ."""
-SETTLING_THRESHOLD = 0.02
-"""2 % settling band (python-control's default)."""
-RISE_LIMITS = (0.1, 0.9)
-"""10–90 % rise time (python-control's default)."""
-FINAL_WINDOW = 1.0
-"""Seconds at the end of a response averaged for its final value (so a small limit cycle does not move it)."""
-
-
-def _control():
-    try:
-        import control
-    except ImportError:  # an optional dependency
-        raise ValueError("the LQR baseline needs python-control: pip install 'amrls[control]'") from None
-    return control
 
 
 class LQRDesign(NamedTuple):
@@ -68,7 +64,7 @@ def lqr_design(params=pitch.DEFAULT_PARAMS, p: float = LQR_P, r: float = LQR_R) 
     """The continuous LQR of the module docstring: ``control.lqr(A, B, p·CᵀC, r)`` and N̄."""
     if not (p > 0 and r > 0 and math.isfinite(p) and math.isfinite(r)):
         raise ValueError(f"the LQR weights p and r must be positive and finite, got p={p}, r={r}")
-    control = _control()
+    control = control_module()
     A, B = pitch.system_matrices(params)
     Q, R = p * C_THETA.T @ C_THETA, np.array([[r]])
     K, _, poles = control.lqr(A, B, Q, R)
@@ -119,54 +115,9 @@ class Rollout(NamedTuple):
 
 
 def rollout(params, controller: Callable[[np.ndarray], float], seconds: float) -> Rollout:
-    """Run ``controller`` (``obs → δ_e`` in rad) from the task's start (θ = theta0) for ``seconds``."""
-    tau = params[pitch.P_TAU]
-    n = int(round(seconds / tau))
-    states = np.zeros((n + 1, 4))
-    delta = np.zeros(n)
-    pitch.initial(params, np.zeros(1), states[0])
-    obs = np.zeros(3)
-    failed_at = math.nan
-    for k in range(n):
-        pitch.observation(params, states[k], obs)
-        delta[k] = controller(obs)
-        states[k + 1, :3] = pitch.pitch_step(params, *states[k, :3], delta[k])
-        states[k + 1, 3] = states[k, 3] + 1.0
-        if math.isnan(failed_at) and pitch.failed(params, states[k + 1]):
-            failed_at = (k + 1) * tau
-    return Rollout(np.arange(n + 1) * tau, states[:, 0], states[:, 1], states[:, 2], delta, failed_at)
-
-
-class StepMetrics(NamedTuple):
-    """What :func:`step_metrics` measures (times in s, overshoot and error in %, effort in rad²·s)."""
-
-    overshoot: float
-    rise_time: float
-    settling_time: float
-    steady_state_error: float
-    effort: float
-
-
-def step_metrics(t: np.ndarray, y: np.ndarray, reference: float, delta: np.ndarray, tau: float) -> StepMetrics:
-    """Overshoot, 10–90 % rise time, 2 % settling time (``control.step_info``), steady-state error, effort.
-
-    ``y`` is a step response towards ``reference`` from 0. Its final value is
-    the mean of its last :data:`FINAL_WINDOW` s (passed to ``step_info`` as
-    ``yfinal``); the steady-state error is ``|reference − final| / |reference|``
-    in %, and the control effort ``∫ δ_e² dt = Σ δ_e² · TAU``. The same for every
-    controller, learned or designed.
-    """
-    if reference == 0 or not math.isfinite(reference):
-        raise ValueError(f"a step response needs a nonzero finite step, got {reference}")
-    control = _control()
-    t, y = np.asarray(t, dtype=np.float64), np.asarray(y, dtype=np.float64)
-    window = max(1, int(round(FINAL_WINDOW / tau)))
-    final = float(y[-window:].mean())
-    info = control.step_info(y, T=t, yfinal=final, SettlingTimeThreshold=SETTLING_THRESHOLD,
-                             RiseTimeLimits=RISE_LIMITS)
-    error = abs(reference - final) / abs(reference) * 100.0
-    effort = float(np.sum(np.asarray(delta, dtype=np.float64) ** 2) * tau)
-    return StepMetrics(float(info["Overshoot"]), float(info["RiseTime"]), float(info["SettlingTime"]), error, effort)
+    """Run ``controller`` (``obs → δ_e`` in rad) from the task's start (θ = theta0) for ``seconds`` (:func:`simulate`)."""
+    t, states, delta, failed_at = simulate(pitch, params, controller, seconds)
+    return Rollout(t, states[:, 0], states[:, 1], states[:, 2], delta, failed_at)
 
 
 def step_response(result: Rollout, params) -> tuple[np.ndarray, float]:

@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from amrls.experiments import cartpole, garl, maze, mountain_car, pitch, pursuit, store
+from amrls.experiments import altitude, cartpole, garl, maze, mountain_car, pitch, pursuit, store
 from amrls.experiments.base import Experiment, Record, Study, write_outputs
 
 # One module per dissertation section; each exports EXPERIMENTS and STUDIES. A new section is one more entry here.
-SECTIONS = (maze, pursuit, cartpole, mountain_car, pitch, garl)
+SECTIONS = (maze, pursuit, cartpole, mountain_car, pitch, garl, altitude)
 
 EXPERIMENTS: dict[str, Experiment] = {exp.id: exp for section in SECTIONS for exp in section.EXPERIMENTS}
 STUDIES: dict[str, Study] = {key: study for section in SECTIONS for key, study in section.STUDIES.items()}
@@ -90,6 +90,17 @@ def reproduce(ids: list[str], *, runs: int | None = None, seed: int = 0, jobs: i
     with figure_options(figure_format, dpi):  # a bad format or dpi fails here, before any run
         pass
     results, stored, written = {}, set(), {}
+
+    def write_ready():  # every experiment whose studies are all done (one of no study at once)
+        for exp_id in ids:
+            if exp_id not in written and all(k in results for k in EXPERIMENTS[exp_id].studies):
+                n_runs = runs or max((STUDIES[k].default_runs for k in EXPERIMENTS[exp_id].studies), default=1)
+                written[exp_id] = write_outputs(Path(out) / exp_id, EXPERIMENTS[exp_id], results, n_runs, seed,
+                                                stored=stored, figure_format=figure_format, dpi=dpi)
+                if on_experiment:
+                    on_experiment(exp_id, *written[exp_id])
+
+    write_ready()
     for key in studies_for(ids):
         study = STUDIES[key]
         started = time.perf_counter()
@@ -99,13 +110,7 @@ def reproduce(ids: list[str], *, runs: int | None = None, seed: int = 0, jobs: i
             stored.add(key)
         if on_study:
             on_study(key, status, time.perf_counter() - started)
-        for exp_id in ids:
-            if exp_id not in written and all(k in results for k in EXPERIMENTS[exp_id].studies):
-                n_runs = runs or max(STUDIES[k].default_runs for k in EXPERIMENTS[exp_id].studies)
-                written[exp_id] = write_outputs(Path(out) / exp_id, EXPERIMENTS[exp_id], results, n_runs, seed,
-                                                stored=stored, figure_format=figure_format, dpi=dpi)
-                if on_experiment:
-                    on_experiment(exp_id, *written[exp_id])
+        write_ready()
     return {exp_id: written[exp_id] for exp_id in ids}
 
 

@@ -262,3 +262,15 @@ def mean_std(values) -> tuple[float, float]:
     """Mean and (population) standard deviation across runs."""
     values = np.asarray(values, dtype=np.float64)
     return float(values.mean()), float(values.std())
+
+
+def trained_agent(spec, state, run: int, features, n_actions: int):
+    """An :class:`~amrls.ensemble.AMRLSAgent` holding run ``run``'s learned state (``run_control(...,
+    keep_state=True).state``): its W, ρ, weights, weight memory and random stream (so greedy ties break as that run's
+    would). ``features`` is the run's :class:`~amrls.features.FeatureMap`."""
+    from amrls.ensemble import AMRLSAgent
+
+    agent = AMRLSAgent(spec, features.n_features, n_actions, featurize=features.encode, n_active=features.n_active)
+    for name in ("W", "rho", "weights", "weight_memory", "rng"):
+        getattr(agent.state, name)[0] = getattr(state, name)[run]
+    return agent

@@ -51,11 +51,11 @@ from pathlib import Path
 
 import numpy as np
 
-from amrls.ensemble import AMRLSAgent, EnsembleSpec
+from amrls.ensemble import EnsembleSpec
 from amrls.envs import pitch
 from amrls.envs import pitch_lqr as lqr
-from amrls.experiments import plotting as _plotting  # noqa: F401  (selects the Agg backend)
-from amrls.experiments.base import Experiment, Record, Study, condition_stream, mean_std
+from amrls.experiments.plotting import Flight, FlightRow, flight_panels  # (selects the Agg backend)
+from amrls.experiments.base import Experiment, Record, Study, condition_stream, mean_std, trained_agent
 from amrls.exploration import ExplorationSpec
 from amrls.learners import LearnerSpec
 from amrls.runner.control import ControlRecords, run_control
@@ -131,10 +131,7 @@ class PitchRecords(ControlRecords):
 
 def greedy_flight(spec: EnsembleSpec, state, run: int, seconds: float = FLIGHT_SECONDS) -> lqr.Rollout:
     """Run ``run``'s greedy policy (its learned W, ρ, weights; its own random stream for ties) from the start."""
-    agent = AMRLSAgent(spec, FEATURES.n_features, pitch.N_ACTIONS, featurize=FEATURES.encode,
-                       n_active=FEATURES.n_active)
-    for name in ("W", "rho", "weights", "weight_memory", "rng"):
-        getattr(agent.state, name)[0] = getattr(state, name)[run]
+    agent = trained_agent(spec, state, run, FEATURES, pitch.N_ACTIONS)
     return lqr.rollout(PARAMS, lambda obs: pitch.elevator(PARAMS, agent.greedy_action(obs)), seconds)
 
 
@@ -256,41 +253,18 @@ def _summarize(study: str, labels, baselines: bool = False):
 # --------------------------------------------------------------------------- figures
 
 ROWS = (("θ (deg)", 2), ("q (deg/s)", 1), ("α (deg)", 0), ("δe (deg)", 3))
+PANEL_ROWS = tuple(FlightRow(name, (-1, 1) if col == 2 else None, col == 3) for name, col in ROWS)
+
+
+def _panel_flight(f: lqr.Rollout) -> Flight:
+    return Flight(f.t, np.degrees(_as_array(f)[:, [col for _, col in ROWS]]), f.failed_at)
 
 
 def _flight_panels(path: Path, columns: dict[str, list[lqr.Rollout]], title: str, reference: lqr.Rollout | None
                    ) -> Path:
     """θ, q, α, δ_e against time, one column per controller: every run thin, the first bold; LQR dashed."""
-    fig, axes = plt.subplots(len(ROWS), len(columns), figsize=(3.1 * len(columns), 8.0), dpi=110, sharex=True,
-                             squeeze=False)
-    for j, (label, flights) in enumerate(columns.items()):
-        for i, (name, col) in enumerate(ROWS):
-            ax = axes[i, j]
-            for k, f in enumerate(flights):
-                values = _as_array(f)[:, col]
-                ax.plot(f.t, np.degrees(values), lw=1.4 if k == 0 else 0.5, color="tab:blue" if k == 0 else "0.6",
-                        alpha=1.0 if k == 0 else 0.5, zorder=3 if k == 0 else 2,
-                        drawstyle="steps-post" if col == 3 else "default")
-            if reference is not None:
-                ax.plot(reference.t, np.degrees(_as_array(reference)[:, col]), "k--", lw=0.8, zorder=4,
-                        label="LQR, 11 angles", drawstyle="steps-post" if col == 3 else "default")
-            if col == 2:
-                ax.axhspan(-1, 1, color="tab:green", alpha=0.12, lw=0)
-            if not math.isnan(flights[0].failed_at):
-                ax.axvline(flights[0].failed_at, color="tab:red", ls=":", lw=1)
-            ax.grid(alpha=0.3)
-            if j == 0:
-                ax.set_ylabel(name, fontsize=9)
-            if i == 0:
-                ax.set_title(label, fontsize=9)
-        axes[-1, j].set_xlabel("t (s)")
-    if reference is not None:
-        axes[0, 0].legend(fontsize=7, loc="lower right")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return flight_panels(path, {label: [_panel_flight(f) for f in flights] for label, flights in columns.items()},
+                         PANEL_ROWS, title, None if reference is None else _panel_flight(reference), "LQR, 11 angles")
 
 
 def _learning_panels(path: Path, records: dict[str, PitchRecords], title: str) -> Path:
@@ -329,12 +303,18 @@ def _learning_panels(path: Path, records: dict[str, PitchRecords], title: str) -
 TABLE_COLUMNS = (SUCCESS, EPISODES, HOLDS, *STEP_COLUMNS)
 
 
-def write_step_table(path: Path, records: list[Record]) -> Path:
-    """The step-response table, one row per controller (learners, AMRLS, LQR): ``mean ± std (runs)`` per column."""
+def write_step_table(path: Path, records: list[Record], columns=TABLE_COLUMNS, paper_label: str = "CTMS") -> Path:
+    """The step-response table, one row per controller (learners, AMRLS, LQR): ``mean ± std (runs)`` per column.
+
+    ``columns``: the record columns it shows, in order (``None``: every one, as
+    first met); ``paper_label`` names the source of a record's ``paper`` value.
+    """
     rows: dict[str, dict[str, Record]] = {}
     for rec in records:
         rows.setdefault(rec.row, {})[rec.column] = rec
-    columns = [c for c in TABLE_COLUMNS if any(c in cells for cells in rows.values())]
+    if columns is None:
+        columns = list(dict.fromkeys(rec.column for rec in records))
+    columns = [c for c in columns if any(c in cells for cells in rows.values())]
 
     def cell(rec: Record | None) -> str:
         if rec is None:
@@ -342,7 +322,7 @@ def write_step_table(path: Path, records: list[Record]) -> Path:
         if not math.isfinite(rec.mean):
             return f"— ({rec.runs})"
         spread = f" ± {rec.std:.3g}" if rec.runs > 1 else ""
-        paper = f" [CTMS {rec.paper:g}]" if rec.paper is not None else ""
+        paper = f" [{paper_label} {rec.paper:g}]" if rec.paper is not None else ""
         return f"{rec.mean:.3g}{spread} ({rec.runs}){paper}"
 
     lines = ["| controller | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]

@@ -4,7 +4,9 @@ values, and how they are saved (format and resolution from ``reproduce --format/
 from __future__ import annotations
 
 import contextlib
+import math
 from pathlib import Path
+from typing import NamedTuple
 
 import matplotlib
 
@@ -165,3 +167,58 @@ def distribution_panel(ax, values: dict[str, np.ndarray], *, paper: dict[str, fl
     if log:
         ax.set_yscale("log")
         readable_log_axis(ax.yaxis)
+
+
+class FlightRow(NamedTuple):
+    """One row of :func:`flight_panels`: its axis label, a band to shade (``(low, high)`` or None), and whether it
+    is an input drawn as steps (the elevator angle)."""
+
+    label: str
+    band: tuple[float, float] | None = None
+    steps: bool = False
+
+
+class Flight(NamedTuple):
+    """A flight for :func:`flight_panels`: ``t (n + 1,)``, ``values (n + 1, rows)`` in display units, and the time
+    of its first broken rule (NaN: none)."""
+
+    t: np.ndarray
+    values: np.ndarray
+    failed_at: float = float("nan")
+
+
+def flight_panels(path: Path, columns: dict[str, list[Flight]], rows: tuple[FlightRow, ...], title: str,
+                  reference: Flight | None = None, reference_label: str = "") -> Path:
+    """Flights against time (the aircraft figures of §5.5): one column per controller, one row per variable.
+
+    In a column every run is drawn thin and the first bold; ``reference`` (a
+    designed controller) dashed in every column; a dotted red line where the
+    first run broke a rule of its task.
+    """
+    fig, axes = plt.subplots(len(rows), len(columns), figsize=(3.1 * len(columns), 2.0 * len(rows)), dpi=110,
+                             sharex=True, squeeze=False)
+    for j, (label, flights) in enumerate(columns.items()):
+        for i, row in enumerate(rows):
+            ax = axes[i, j]
+            style = "steps-post" if row.steps else "default"
+            for k, f in enumerate(flights):
+                ax.plot(f.t, f.values[:, i], lw=1.4 if k == 0 else 0.5, color="tab:blue" if k == 0 else "0.6",
+                        alpha=1.0 if k == 0 else 0.5, zorder=3 if k == 0 else 2, drawstyle=style)
+            if reference is not None:
+                ax.plot(reference.t, reference.values[:, i], "k--", lw=0.8, zorder=4, label=reference_label,
+                        drawstyle=style)
+            if row.band is not None:
+                ax.axhspan(*row.band, color="tab:green", alpha=0.12, lw=0)
+            if flights and not math.isnan(flights[0].failed_at):
+                ax.axvline(flights[0].failed_at, color="tab:red", ls=":", lw=1)
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel(row.label, fontsize=9)
+            if i == 0:
+                ax.set_title(label, fontsize=9)
+        axes[-1, j].set_xlabel("t (s)")
+    if reference is not None:
+        axes[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
