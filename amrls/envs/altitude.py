@@ -49,7 +49,8 @@ observes ``[u, w, q, θ, h]`` in the model's units (:func:`observation`).
   the deadline ``reach_time`` has passed and ``|h| ≥ band`` (10 ft, §5.5.2:
   "in a given time the altitude cannot be within the given error range").
   The deadline is ours: 40 s ("the dynamic process of an altitude system is
-  about 20 seconds or more"; Franklin et al.'s autopilot settles in ≈ 20 s).
+  about 20 seconds or more"; the LQR of :mod:`amrls.envs.altitude_lqr`
+  settles in about 10 s).
 * Success (``SUCCESS = "balance"``): the episode lasts :func:`success_steps`
   ``= (reach_time + hold_time)/TAU`` = 5,000 steps without failing, i.e. |h|
   was under 10 ft by 40 s and kept there for ``hold_time`` = 60 s (the text's

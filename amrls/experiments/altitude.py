@@ -34,6 +34,7 @@ controllers of §4.4 are measured with too.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass, fields
@@ -147,14 +148,24 @@ STUDIES = {
 # --------------------------------------------------------------------------- classical controllers
 
 
-def classical_flights(params=altitude.DEFAULT_PARAMS, seconds: float = FLIGHT_SECONDS) -> dict[str, lqr.Rollout]:
-    """No control, and the LQR and LQI of :mod:`amrls.envs.altitude_lqr`, unsaturated and on the 15 angles."""
+def classical_flights(params=None, seconds: float = FLIGHT_SECONDS) -> dict[str, lqr.Rollout]:
+    """No control, and the LQR and LQI of :mod:`amrls.envs.altitude_lqr`, unsaturated and on the 15 angles.
+
+    ``params``: the task's parameter array (default: the nominal task, whose flights are computed once a process).
+    """
+    if params is None:
+        return dict(_nominal_flights(seconds))
     flights = {"no control": lqr.rollout(params, lambda obs: 0.0, seconds)}
     for name, integral in (("LQR", False), ("LQI", True)):
         design = lqr.lqr_design(params, integral=integral)
         for rounded, how in ((False, "unsaturated"), (True, "15 angles")):
             flights[f"{name}, {how}"] = lqr.rollout(params, lqr.lqr_controller(design, params, rounded), seconds)
     return flights
+
+
+@functools.lru_cache(maxsize=4)
+def _nominal_flights(seconds: float) -> tuple[tuple[str, lqr.Rollout], ...]:
+    return tuple(classical_flights(altitude.DEFAULT_PARAMS, seconds).items())
 
 
 # --------------------------------------------------------------------------- measurements
@@ -273,9 +284,9 @@ def _learning_rows(exp_id: str, label: str, rec: AltitudeRecords) -> list[Record
     return [
         Record(exp_id, label, "success", f"share of runs with an episode of 100 s within the rules in {MAX_EPISODES}",
                *mean_std((rec.steps >= SUCCESS_STEPS).any(axis=1).astype(float)), runs),
-        Record(exp_id, label, "first 50 s", "mean episode length over the first 50 episodes, s",
+        Record(exp_id, label, "length, first 50", "mean episode length over the first 50 episodes, s",
                *mean_std(first), runs),
-        Record(exp_id, label, "last 50 s", "mean episode length over the last 50 episodes, s", *mean_std(last), runs),
+        Record(exp_id, label, "length, last 50", "mean episode length over the last 50 episodes, s", *mean_std(last), runs),
         Record(exp_id, label, "deadline failures", "share of failed episodes that ended at the 40-s deadline",
                causes["deadline"], 0.0, runs),
         Record(exp_id, label, "limit failures", "share of failed episodes that ended on a state limit",
@@ -383,7 +394,8 @@ def _table_5_19(exp_id: str, results) -> list[Record]:
     rows = []
     for label, rec in study.items():
         rows += saw_rows(exp_id, f"SARSA(λ), {label}", _flights(rec))
-        rows += _learning_rows(exp_id, f"SARSA(λ), {label}", rec)[:3]
+        rows += _learning_rows(exp_id, f"SARSA(λ), {label}", rec)[:3] + step_rows(exp_id, f"SARSA(λ), {label}",
+                                                                                  _flights(rec))[:1]
     flights = classical_flights()
     for name in ("LQR, unsaturated", "LQR, 15 angles"):
         rows += saw_rows(exp_id, name, [flights[name]])
@@ -415,13 +427,46 @@ CLASSICAL_NOTE = (
     "of 100 ft × 40 s. No weight was tuned to the response."
 )
 
+WHY_4_7 = (
+    "Measured against published (10 runs, seed 0; the dissertation prints a curve, no numbers). Matched: tabular "
+    "TDRL does not learn to hold the altitude — 2 of 10 runs ever fly an episode of 100 s within the rules in 300 "
+    "episodes and 1 of 10 greedy flights holds; the episodes grow only from 24 s (first 50) to 29 s (last 50); 72 % "
+    "of the failed episodes end on a state limit and 28 % at the 40-s deadline. And §5.5.2's reason: after training "
+    "a run's table has touched 1.8 % of its 233,280 entries and 2.6 % of its 15,552 states ('many state-action pairs "
+    "were not visited'); the greedy policy elsewhere breaks ties among zeros, which is the δe chatter of the panels. "
+    "The rounded LQR (dashed) holds on the same 15 angles."
+)
+WHY_5_19 = (
+    "Measured against published (10 runs, seed 0; Figure 5.19 is a curve). Matched in part: the learners trained with "
+    "Eq. 5.9 spend most of their steps where it pays, |h| shrinking (72 % of the steps with the deadline, 66 % "
+    "without it), in long shrinking phases and short growing ones (5.6 s against 1.9 s; 4.7 s against 1.5 s "
+    "without the deadline), and without the deadline they bring h down slowly (the bold run takes 50 s for 100 ft) "
+    "instead of holding it — 'the learner decreases the h value slowly and obtains the reward in each time step'. "
+    "Not matched: no run settles into a lasting saw-tooth — the greedy flights break a rule of the task after 35 s "
+    "on average (55 s without the deadline, where 4 of 10 stay within the limits for the 100 s; the mean |h| "
+    "over the second half of each measured flight is 88 ft), so the periods measured (7–11 s) are of a few swings only. Note also that "
+    "the listing's REWARD1 term carries the same sign as Eq. 5.9 (h·ḣ < 0 exactly when |h| shrinks), and its "
+    "learner shows the same asymmetry (71 %, 4.5 s against 1.4 s): what the listing adds is PUNISHMENT on a failure "
+    "and REWARD2 inside 10 ft. Under Eq. 5.9 the unsaturated LQR would score higher than any learner (90 % of its "
+    "steps shrink |h|), so the pathology is one of learning, not of Eq. 5.9's optimum."
+)
+WHY_5_21 = (
+    "Measured against published (Franklin et al.'s design is not printed in the dissertation, so the goals of §5.5.2 "
+    "stand beside it: overshoot < 10 %, damping ratio about 0.5). The Bryson-weighted LQR, unsaturated, meets them: "
+    "overshoot 4.1 %, rise 3.4 s, 2 % settling 10.4 s, steady-state error 0.05 %, ζ from the overshoot 0.71 (closed-"
+    "loop poles: least damped ζ = 0.66). Rounded to the 15 angles it still holds |h| < 10 ft, with 10 % overshoot and a "
+    "slow drift of 4.7 ft (the 0.5° step of the angles near 0 is a dead band). The LQI overshoots more (10.8 %, 11.8 % "
+    "rounded), as integral action does, and returns to 0 without an offset. No weight was tuned to the response."
+)
+
 EXPERIMENTS = [
     Experiment("figure-4.7", "Altitude control with conventional (tabular) TDRL: SARSA(λ) on Table 5.16",
                "§4.2.2, Figure 4.7; §5.5.2", (STUDY,), lambda results, exp: _table_4_7(exp.id, results), _figure_4_7,
-               notes=SETTINGS_NOTE),
+               notes=SETTINGS_NOTE, comparison=WHY_4_7),
     Experiment("figure-5.19", "The saw-tooth that the reward of Eq. 5.9 produces", "§5.5.2, Figure 5.19, Eq. 5.9",
-               (STUDY,), lambda results, exp: _table_5_19(exp.id, results), _figure_5_19, notes=SETTINGS_NOTE),
+               (STUDY,), lambda results, exp: _table_5_19(exp.id, results), _figure_5_19, notes=SETTINGS_NOTE,
+               comparison=WHY_5_19),
     Experiment("figure-5.21", "Classical altitude hold: LQR and LQR with integral action (python-control)",
                "§5.5.2, Figure 5.21", (), lambda results, exp: _table_5_21(exp.id), _figure_5_21,
-               notes=CLASSICAL_NOTE),
+               notes=CLASSICAL_NOTE, comparison=WHY_5_21),
 ]
