@@ -46,6 +46,10 @@ def test_classical_flights():
     assert m.steady_state_error < 1 and 0.5 < m.damping_ratio < 1
     for name in ("LQR, 15 angles", "LQI, unsaturated", "LQI, 15 angles"):
         assert math.isnan(flights[name].failed_at), name
+    # The robustness test's plant under the nominal gains: the LQR still holds, more slowly than on its own model.
+    changed = ae.classical_flights(al.altitude_params("changed"), 60.0, design_params=P)["LQR, unsaturated"]
+    assert math.isnan(changed.failed_at)
+    assert lqr.rollout_metrics(changed, al.altitude_params("changed")).rise_time > 2 * m.rise_time
     rounded = flights["LQR, 15 angles"]
     assert set(np.round(np.degrees(rounded.delta), 9)) <= set(al.ELEVATOR_DEGREES)
 

@@ -148,16 +148,21 @@ STUDIES = {
 # --------------------------------------------------------------------------- classical controllers
 
 
-def classical_flights(params=None, seconds: float = FLIGHT_SECONDS) -> dict[str, lqr.Rollout]:
+def classical_flights(params=None, seconds: float = FLIGHT_SECONDS, design_params=None) -> dict[str, lqr.Rollout]:
     """No control, and the LQR and LQI of :mod:`amrls.envs.altitude_lqr`, unsaturated and on the 15 angles.
 
-    ``params``: the task's parameter array (default: the nominal task, whose flights are computed once a process).
+    ``params``: the task flown (default: the nominal task, whose flights are computed once a process);
+    ``design_params``: the model the gains are designed on (default: ``params``). The robustness test of §5.5.2 is
+    ``classical_flights(altitude_params("changed"), design_params=altitude.DEFAULT_PARAMS)``: the nominal design
+    flown on the changed A.
     """
-    if params is None:
+    if params is None and design_params is None:
         return dict(_nominal_flights(seconds))
+    params = altitude.DEFAULT_PARAMS if params is None else params
+    design_params = params if design_params is None else design_params
     flights = {"no control": lqr.rollout(params, lambda obs: 0.0, seconds)}
     for name, integral in (("LQR", False), ("LQI", True)):
-        design = lqr.lqr_design(params, integral=integral)
+        design = lqr.lqr_design(design_params, integral=integral)
         for rounded, how in ((False, "unsaturated"), (True, "15 angles")):
             flights[f"{name}, {how}"] = lqr.rollout(params, lqr.lqr_controller(design, params, rounded), seconds)
     return flights
