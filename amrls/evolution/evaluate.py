@@ -23,6 +23,13 @@ argument (numba compiles the loop once per function and caches it):
   fitness enters Eq. 4.6).
 * any user function of the same signature, compiled with ``numba.njit``.
 
+What an episode's ``total_reward`` sums is a *step value*, also a compiled
+argument, ``step_value(reward, obs, terminated, fit_params) -> float`` of each
+step (``obs`` the observation after it): by default :func:`task_reward`, the
+task's reward itself; :func:`error_reward` is Eq. (4.1)'s
+``REWARD·(1 − |h/h_limit|)``, a fitness that sees every step's error and not
+only the episode's end.
+
 Nothing here is random: the dynamics and the policies are deterministic, and
 the start states come from the caller (:mod:`amrls.evolution.garl` draws
 them from streams of (seed, generation)), so the fitness of a population
@@ -58,14 +65,40 @@ def balance_fitness(steps, total_reward, terminated, final_obs, fit_params):
 
 
 @njit(cache=True)
+def task_reward(reward, obs, terminated, fit_params):
+    """The default step value: the task's own reward."""
+    return reward
+
+
+# fit_params of error_reward (Eq. 4.1)
+ERROR_REWARD, ERROR_LIMIT, ERROR_INDEX = range(3)
+
+
+@njit(cache=True)
+def error_reward(reward, obs, terminated, fit_params):
+    """Eq. (4.1)'s step value: ``REWARD·(1 − |e/e_limit|)`` for a step that does not fail, 0 for one that fails.
+
+    ``fit_params`` = ``(REWARD, e_limit, index of e in the observation)``: e is
+    the altitude perturbation h and e_limit its limit in §5.5.2; any task's
+    error variable (the pitch error, the cart's position) fits the same rule.
+    The failing step scores 0, since Eq. (4.1) sums a *positive* reward.
+    """
+    if terminated:
+        return 0.0
+    e = obs[int(fit_params[ERROR_INDEX])]
+    return fit_params[ERROR_REWARD] * (1.0 - abs(e / fit_params[ERROR_LIMIT]))
+
+
+@njit(cache=True)
 def return_fitness(steps, total_reward, terminated, final_obs, fit_params):
     """The episode's return (the sum of the task's rewards)."""
     return total_reward
 
 
 @kernel
-def run_episode(task, action, genome, scale, prep, n_actions, start, max_steps, states, obs, work):
-    """One episode of a policy from ``start``; returns ``(steps, return, terminated)``.
+def run_episode(task, action, genome, scale, prep, n_actions, start, max_steps, states, obs, work, step_value,
+                fit_params):
+    """One episode of a policy from ``start``; returns ``(steps, Σ step_value, terminated)``.
 
     ``action`` is the kind's step function (:data:`~amrls.evolution.policies.ACTIONS`), ``prep`` the
     EBP's prepared exemplars (:func:`~amrls.evolution.policies.prepare_ebp`). ``states`` (2 × state
@@ -83,14 +116,14 @@ def run_episode(task, action, genome, scale, prep, n_actions, start, max_steps, 
         a = action(genome, obs, scale, prep, n_actions, work)
         reward, terminated = task_step(task, states[cur], a, states[1 - cur], obs)
         cur = 1 - cur
-        total += reward
+        total += step_value(reward, obs, terminated, fit_params)
         steps += 1
     return steps, total, terminated
 
 
 @njit(cache=True, parallel=True)
-def _evaluate(task, kind, action, genomes, scale, n_actions, starts, max_steps, fitness, fit_params, work_size,
-              out_fitness, out_steps):
+def _evaluate(task, kind, action, genomes, scale, n_actions, starts, max_steps, fitness, step_value, fit_params,
+              work_size, out_fitness, out_steps):
     n_policies, n_starts = out_fitness.shape
     state_size = starts.shape[1]
     obs_size = scale.shape[0]
@@ -105,7 +138,7 @@ def _evaluate(task, kind, action, genomes, scale, n_actions, starts, max_steps, 
         if kind == EBP:
             prepare_ebp(genomes[p], scale, prep)
         steps, total, terminated = run_episode(task, action, genomes[p], scale, prep, n_actions, starts[s],
-                                               max_steps, states, obs, work)
+                                               max_steps, states, obs, work, step_value, fit_params)
         out_steps[p, s] = steps
         out_fitness[p, s] = fitness(steps, total, terminated, obs, fit_params)
 
@@ -123,13 +156,15 @@ def default_fitness(task: Task) -> tuple[Callable, np.ndarray]:
 
 
 def evaluate_population(task: Task, kind, genomes, starts, *, max_steps: int, scale=None, fitness=None,
-                        fit_params=None, jobs: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+                        fit_params=None, step_value=None, jobs: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Fitness of every policy on every start state: ``(fitness (P, S), steps (P, S))``.
 
     ``genomes`` is ``(P, genome size)``, ``starts`` ``(S, state size)`` task
     states; ``scale`` the EBP distance scaling (default ones); ``fitness`` a
     compiled fitness function (module docstring; default
-    :func:`default_fitness` of the task) with its ``fit_params``.
+    :func:`default_fitness` of the task) with its ``fit_params``; ``step_value``
+    what the episode's return sums (default :func:`task_reward`; it reads the
+    same ``fit_params``).
     """
     info = task.info
     code = kind_code(kind)
@@ -157,6 +192,6 @@ def evaluate_population(task: Task, kind, genomes, starts, *, max_steps: int, sc
     out_steps = np.zeros((genomes.shape[0], starts.shape[0]), dtype=np.int64)
     work_size = max(n_terms(info.obs_size), genomes.shape[1] // width, 1)
     with numba_threads(jobs):
-        _evaluate(task, code, ACTIONS[code], genomes, scale, info.n_actions, starts, int(max_steps), fitness, fit_params, work_size,
-                  out_fitness, out_steps)
+        _evaluate(task, code, ACTIONS[code], genomes, scale, info.n_actions, starts, int(max_steps), fitness,
+                  task_reward if step_value is None else step_value, fit_params, work_size, out_fitness, out_steps)
     return out_fitness, out_steps

@@ -125,11 +125,13 @@ class TaskLandscape:
     drawn in (R_limit of §4.1.2) and whose widths scale the exemplar distance;
     default: the task's observation bounds, ``±DEFAULT_RANGE`` where a bound
     is infinite. ``fitness``/``fit_params``: a compiled fitness function
-    (:mod:`amrls.evolution.evaluate`), default Eq. (4.10) for a balancing task.
+    (:mod:`amrls.evolution.evaluate`), default Eq. (4.10) for a balancing task;
+    ``step_value`` what an episode's return sums (default the task's reward;
+    :func:`~amrls.evolution.evaluate.error_reward` with ``return_fitness`` is Eq. 4.1).
     """
 
     def __init__(self, task: str | Task, *, start_ranges=None, exemplar_ranges=None, fitness=None, fit_params=None,
-                 jobs: int | None = None):
+                 step_value=None, jobs: int | None = None):
         self.task = task if isinstance(task, Task) else get_task(task).make()
         info = self.task.info
         self.name = info.name
@@ -144,7 +146,7 @@ class TaskLandscape:
         if fitness is None:
             fitness, default_params = default_fitness(self.task)
             fit_params = default_params if fit_params is None else fit_params
-        self.fitness, self.fit_params = fitness, fit_params
+        self.fitness, self.fit_params, self.step_value = fitness, fit_params, step_value
         self.jobs = jobs
         self._n_draws = int(info.module.initial_draws(self.task.params))
 
@@ -168,7 +170,8 @@ class TaskLandscape:
     def evaluate(self, kind, genomes, starts, max_steps) -> np.ndarray:
         """Mean fitness over ``starts`` of every genome."""
         fitness, _ = evaluate_population(self.task, kind, genomes, starts, max_steps=max_steps, scale=self.scale,
-                                         fitness=self.fitness, fit_params=self.fit_params, jobs=self.jobs)
+                                         fitness=self.fitness, fit_params=self.fit_params,
+                                         step_value=self.step_value, jobs=self.jobs)
         return fitness.mean(axis=1)
 
     def step_function(self):

@@ -1,0 +1,103 @@
+"""Experience cloning (§4.3) and HGATDRL (§4.4): hand-made exemplars into the expected Q-table, rollouts as GARL
+evaluates them, Eq. (4.1)'s fitness, the knowledge and experience rules, and bad input as one line."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+import double_integrator  # noqa: E402
+
+from amrls.envs import get_task, register_task  # noqa: E402
+from amrls.evolution.cloning import (  # noqa: E402
+    action_votes,
+    by_experience,
+    by_knowledge,
+    clone_policy,
+    initial_state,
+    record_rollouts,
+    table_from_values,
+)
+from amrls.evolution.evaluate import error_reward, evaluate_population, return_fitness  # noqa: E402
+from amrls.features import FeatureMap  # noqa: E402
+
+register_task(double_integrator)
+TASK = get_task("double_integrator").make()
+# 2 × 2 cells over the double integrator's box: x ∈ [−1.5, 1.5], v ∈ [−2, 2]
+GRID = FeatureMap.grid([-1.5, -2.0], [1.5, 2.0], 2)
+
+
+def cell(x, v):
+    return int(GRID.encode([x, v])[0])
+
+
+def test_known_exemplars_clone_into_the_expected_table():
+    # five exemplars (x, v, action): two agree in cell (−, −), two disagree in (+, −), one alone in (+, +)
+    genome = np.array([[-1.0, -1.0, 0], [-0.5, -0.2, 0], [1.0, -1.0, 2], [0.5, -0.5, 1], [0.2, 1.0, 1]],
+                      dtype=float).reshape(-1)
+    cloned = clone_policy(TASK, genome, GRID, value=2.0)
+    expected = np.zeros((4, 4))  # rows: 3 actions + the critic; columns: the 4 cells
+    expected[0, cell(-1, -1)] = 2.0  # both pairs took action 0: its value
+    expected[1, cell(1, -1)] = expected[2, cell(1, -1)] = 1.0  # split vote: half the value each
+    expected[1, cell(0.2, 1)] = 2.0
+    np.testing.assert_array_equal(cloned.W, expected)
+    assert (cloned.n_exemplars, cloned.n_records, cloned.cells) == (5, 0, 3)
+
+
+def test_a_multi_feature_map_clones_the_mean_at_the_recorded_state():
+    tiles = FeatureMap.tiles([-1.5, -2.0], [1.5, 2.0], n_partitions=4, n_tilings=3)
+    W = table_from_values(tiles, [[0.3, 0.1]], action_votes([2], 3, value=1.5))
+    q = W[:, tiles.encode([0.3, 0.1])].sum(axis=1)
+    np.testing.assert_allclose(q, [0.0, 0.0, 1.5, 0.0])
+
+
+def test_rollouts_enlarge_the_table_and_match_garl_evaluation():
+    # a bang-bang EBP: push towards the origin (action 0 where x > 0, action 2 where x < 0)
+    genome = np.array([[1.0, 0.0, 0], [-1.0, 0.0, 2]], dtype=float).reshape(-1)
+    starts = np.array([[0.8, 0.0], [-0.6, 0.0]])
+    rollouts = record_rollouts(TASK, "ebp", genome, starts, max_steps=200)
+    fitness, steps = evaluate_population(TASK, "ebp", genome, starts, max_steps=200, fitness=return_fitness)
+    np.testing.assert_array_equal(rollouts.steps, steps[0])
+    np.testing.assert_allclose(rollouts.rewards.sum(axis=1), fitness[0])
+    cloned = clone_policy(TASK, genome, GRID, starts=starts, max_steps=200)
+    assert cloned.n_records == rollouts.steps.sum() and cloned.cells > 2
+    obs, actions = rollouts.pairs()
+    assert np.all(actions[obs[:, 0] > 0.05] == 0) and np.all(actions[obs[:, 0] < -0.05] == 2)
+
+
+def test_eq_4_1_fitness_sums_the_error_of_every_step():
+    genome = np.array([[1.0, 0.0, 0], [-1.0, 0.0, 2]], dtype=float).reshape(-1)
+    start = np.array([[0.8, 0.0]])
+    params = np.array([0.5, 1.5, 0.0])  # REWARD, x limit, x is observation 0
+    fitness, _ = evaluate_population(TASK, "ebp", genome, start, max_steps=50, fitness=return_fitness,
+                                     fit_params=params, step_value=error_reward)
+    rollouts = record_rollouts(TASK, "ebp", genome, start, max_steps=50)
+    n = rollouts.steps[0]
+    x = rollouts.obs[0, 1:n + 1, 0]  # the observation after each step
+    alive = np.ones(n, dtype=bool)
+    alive[-1] = not rollouts.terminated[0]  # the terminating step scores 0
+    assert fitness[0, 0] == pytest.approx(np.sum(0.5 * (1 - np.abs(x / 1.5)) * alive))
+
+
+def test_knowledge_and_experience_rules():
+    error, rate = np.array([1.0, 1.0, -2.0]), np.array([-1.0, 1.0, -3.0])
+    np.testing.assert_array_equal(by_knowledge(error, rate, 2), [[1, 1], [0, 0], [0, 0]])
+    # actions lower, keep, raise the error's rate: lower it where the error is positive, raise it where negative
+    np.testing.assert_array_equal(by_experience(np.array([2.0, -1.0, 0.0]), [-1, 0, 1], value=3.0),
+                                  [[3, 0, 0], [0, 0, 3], [0, 0, 0]])
+
+
+def test_bad_input_is_one_line():
+    with pytest.raises(ValueError, match="multiple of 3 numbers; got 4"):
+        clone_policy(TASK, np.zeros(4), GRID)
+    with pytest.raises(ValueError, match=r"exemplar actions must be in \[0, 3\)"):
+        clone_policy(TASK, np.array([0.0, 0.0, 7.0]), GRID)
+    with pytest.raises(ValueError, match="points have 3 variables"):
+        table_from_values(GRID, np.zeros((1, 3)), np.zeros((1, 3)))
+    from amrls.ensemble import EnsembleSpec
+    from amrls.learners import LearnerSpec
+
+    with pytest.raises(ValueError, match="do not fit the learners' W"):
+        initial_state(EnsembleSpec((LearnerSpec("sarsa_lambda"),)), np.zeros((3, 4)), runs=2, n_actions=3)
