@@ -334,6 +334,40 @@ def garl_lines(quick: bool = False) -> list[tuple[str, Rates, Rates]]:
     return lines
 
 
+def altitude_garl_line(quick: bool = False, n_policies: int = 8, n_exemplars: int = 100
+                       ) -> tuple[str, Rates, Rates]:
+    """GARL evaluation of EBP-100 policies on the 747 altitude task (§4.2.2): ``(name, wall, CPU-time rates)``
+    on one core. The exemplars are uniform in the task's limits (§4.1.2), all but one with δ_e = 0 so that
+    the aircraft (statically stable) stays inside its limits; the 40-s deadline is lifted so that every
+    episode lasts its ``max_steps`` — the rate is of the nearest-exemplar search over 5 variables and the
+    5 × 5 Euler step, whatever the actions."""
+    import time
+
+    from amrls.envs import altitude, get_task
+    from amrls.evolution.evaluate import evaluate_population
+
+    task = get_task(altitude.NAME).make(reach_time=1e9)
+    limits = altitude.state_limits(task.params)
+    rng = np.random.default_rng(0)
+    states = rng.uniform(-1, 1, (n_policies, n_exemplars, altitude.OBS_SIZE)) * limits
+    actions = np.full((n_policies, n_exemplars, 1), float(altitude.NEUTRAL))
+    actions[:, 0] = altitude.NEUTRAL + 1  # one exemplar of another action: the search cannot stop early
+    genomes = np.concatenate([states, actions], axis=2).reshape(n_policies, -1)
+    start = np.zeros((1, altitude.STATE_SIZE))
+    start[0, 4] = altitude.H0
+    scale = 1.0 / (2 * limits)
+    max_steps = 10_000 if quick else 100_000
+    evaluate_population(task, "ebp", genomes, start, max_steps=10, scale=scale, jobs=1)  # compile / load
+
+    def go():
+        _, steps = evaluate_population(task, "ebp", genomes, start, max_steps=max_steps, scale=scale, jobs=1)
+        assert (steps == max_steps).all()  # no policy failed: the rate is of long episodes
+        return int(steps.sum())
+
+    return (f"GARL EBP-{n_exemplars} evaluation, altitude, {n_policies} policies, 1 core", measure_rates(go),
+            measure_rates(go, timer=time.process_time))
+
+
 def print_garl_lines(quick: bool = False) -> list[tuple[str, Rates, Rates]]:
     """Print :func:`garl_lines` with the targets: cart-pole steps/s (wall clock: fastest and median repeat; CPU
     time: fastest) and the ratio to the Gymnasium loop."""
@@ -347,4 +381,6 @@ def print_garl_lines(quick: bool = False) -> list[tuple[str, Rates, Rates]]:
         target = f"≥ {GARL_TARGETS[kind] / 1e6:g} M" if kind and not name.startswith("reference") else ""
         print(f"{name:<{width}}  {wall.best:12,.0f}  {wall.median:12,.0f}  {cpu.best:12,.0f}  "
               f"{wall.best / reference:7.0f}  {target}")
-    return lines
+    name, wall, cpu = altitude_garl_line(quick)  # the 747 altitude task (§4.2.2): no target, no Gymnasium twin
+    print(f"{name:<{width}}  {wall.best:12,.0f}  {wall.median:12,.0f}  {cpu.best:12,.0f}")
+    return lines + [(name, wall, cpu)]

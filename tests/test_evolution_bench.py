@@ -20,3 +20,10 @@ def test_benchmark_policies_balance():
 
 def test_gymnasium_reference_loop():
     assert gymnasium_lcbp_loop(GARL_GAIN, 300) == 300
+
+
+def test_altitude_garl_line_measures_long_episodes():
+    from amrls.bench import altitude_garl_line
+
+    name, wall, cpu = altitude_garl_line(quick=True, n_policies=2)  # asserts inside: no episode failed
+    assert "altitude" in name and wall.best > 0 and cpu.best > 0

@@ -101,3 +101,30 @@ def test_bad_input_is_one_line():
 
     with pytest.raises(ValueError, match="do not fit the learners' W"):
         initial_state(EnsembleSpec((LearnerSpec("sarsa_lambda"),)), np.zeros((3, 4)), runs=2, n_actions=3)
+
+
+def test_a_short_hgatdrl_run_on_the_altitude_task():
+    """GARL (Eq. 4.1) → cloning into Table 5.16's sections → SARSA(λ): seeded, tiny, and inside the limits."""
+    from amrls.ensemble import EnsembleSpec
+    from amrls.envs import altitude
+    from amrls.evolution.garl import GARLConfig, TaskLandscape
+    from amrls.evolution.hybrid import hgatdrl
+    from amrls.exploration import ExplorationSpec
+    from amrls.learners import LearnerSpec
+
+    limits = altitude.state_limits()
+    land = TaskLandscape(get_task("altitude").make(random_start=1), exemplar_ranges=(-limits, limits),
+                         fitness=return_fitness, fit_params=np.array([1.0, limits[4], 4.0]), step_value=error_reward)
+    spec = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, lam=0.8, traces="replacing"),),
+                        exploration=ExplorationSpec("epsilon_greedy", start=0.0, end=0.0))
+    config = GARLConfig(population=8, children=2, generations=3, n_exemplars=40, n_starts=2, max_steps=1500)
+    features = altitude.default_features()
+    rec = hgatdrl(spec, land, features, garl_config=config, runs=2, max_episodes=3, episode_cap=2500,
+                  task=get_task("altitude").make(), seed=0, keep_state=True)
+    assert rec.garl_genomes.shape == (2, 40 * 6) and (rec.garl_fitness > 0).all()
+    assert (rec.cloned_pairs > 40).all() and (rec.cloned_cells > 0).all()  # the rollouts enlarged the table
+    # every on-line episode stays inside the limits (and |h| < 300 ft) for at least 10 s before it ends
+    assert rec.steps.shape == (2, 3) and (rec.steps >= 500).all()
+    assert rec.state.W[:, 0, :altitude.N_ACTIONS].any(axis=(1, 2)).all()
+    with pytest.raises(ValueError, match="searches a TaskLandscape"):
+        hgatdrl(spec, "altitude", features, garl_config=config, runs=1, max_episodes=1, episode_cap=10)

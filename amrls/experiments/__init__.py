@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from amrls.experiments import cartpole, garl, maze, mountain_car, pitch, pursuit, store
+from amrls.experiments import cartpole, garl, hybrid, maze, mountain_car, pitch, pursuit, store
 from amrls.experiments.base import Experiment, Record, Study, write_outputs
 
 # One module per dissertation section; each exports EXPERIMENTS and STUDIES. A new section is one more entry here.
-SECTIONS = (maze, pursuit, cartpole, mountain_car, pitch, garl)
+SECTIONS = (maze, pursuit, cartpole, mountain_car, pitch, garl, hybrid)
 
 EXPERIMENTS: dict[str, Experiment] = {exp.id: exp for section in SECTIONS for exp in section.EXPERIMENTS}
 STUDIES: dict[str, Study] = {key: study for section in SECTIONS for key, study in section.STUDIES.items()}

@@ -48,6 +48,7 @@ import numpy as np
 from amrls.ensemble import AMRLSAgent, EnsembleSpec
 from amrls.envs import altitude
 from amrls.envs.protocol import get_task, step_once
+from amrls.evolution.cloning import clone_policy, initial_state
 from amrls.evolution.evaluate import error_reward, return_fitness
 from amrls.evolution.garl import GARLConfig, TaskLandscape
 from amrls.evolution.hybrid import HybridRecords, evolve, hgatdrl
@@ -72,6 +73,8 @@ GARL_STEPS = 3000
 REWARD = 1.0
 """Eq. (4.1)'s REWARD."""
 EPISODES = 50
+CLONE_VALUE = 1.0
+"""What a cloned pair gives its action (§4.3's "initial value"; module docstring)."""
 ALPHA, GAMMA = 0.1, 0.99
 LAMBDAS = (0.8, 0.5, 0.3)
 TRACES = "replacing"
@@ -189,10 +192,13 @@ def greedy_controller(spec: EnsembleSpec, state, run: int):
 @dataclass
 class AltitudeHybridRecords(HybridRecords):
     """:class:`HybridRecords` plus each run's flights (``(runs, n + 1, 6)``, :func:`fly`) and their failure times:
-    the frozen GARL policy's, the learned greedy policy's on the nominal model and on the changed A."""
+    the frozen GARL policy's, the cloned table's greedy policy before any TD update, the learned greedy policy's
+    on the nominal model and on the changed A."""
 
     garl_flights: np.ndarray | None = None
     garl_failed_at: np.ndarray | None = None
+    cloned_flights: np.ndarray | None = None
+    cloned_failed_at: np.ndarray | None = None
     flights: np.ndarray | None = None
     flight_failed_at: np.ndarray | None = None
     changed_flights: np.ndarray | None = None
@@ -205,9 +211,17 @@ def run_hybrid(spec: EnsembleSpec, *, runs: int, seed: int, stream: int, first_r
     land = landscape(jobs)
     rec = hgatdrl(spec, land, FEATURES, garl_config=garl_config(), runs=runs, max_episodes=EPISODES,
                   episode_cap=SUCCESS_STEPS, success_steps=0, task=_task(NOMINAL), seed=seed, stream=stream,
-                  first_run=first_run, evolved=lambda r: _search(seed, r, jobs), jobs=jobs, keep_state=True)
+                  first_run=first_run, evolved=lambda r: _search(seed, r, jobs), clone_value=CLONE_VALUE, jobs=jobs,
+                  keep_state=True)
     scale = land.scale
     garl = [fly(NOMINAL, garl_controller(rec.garl_genomes[k], scale)) for k in range(runs)]
+    cloned = []
+    for k in range(runs):  # the cloned table again (a few compiled rollouts), flown before any TD update
+        search = _search(seed, first_run + k, jobs)
+        table = clone_policy(land.task, search.best, FEATURES, starts=search.starts, max_steps=GARL_STEPS,
+                             scale=scale, value=CLONE_VALUE).W
+        cloned.append(fly(NOMINAL, greedy_controller(spec, initial_state(spec, table, runs=1,
+                                                                         n_actions=altitude.N_ACTIONS), 0)))
     nominal = [fly(NOMINAL, greedy_controller(spec, rec.state, k)) for k in range(runs)]
     changed = [fly(CHANGED, greedy_controller(spec, rec.state, k)) for k in range(runs)]
     base = {f.name: getattr(rec, f.name) for f in fields(HybridRecords)}
@@ -215,6 +229,7 @@ def run_hybrid(spec: EnsembleSpec, *, runs: int, seed: int, stream: int, first_r
     return AltitudeHybridRecords(
         **base,
         garl_flights=np.stack([f for f, _ in garl]), garl_failed_at=np.array([t for _, t in garl]),
+        cloned_flights=np.stack([f for f, _ in cloned]), cloned_failed_at=np.array([t for _, t in cloned]),
         flights=np.stack([f for f, _ in nominal]), flight_failed_at=np.array([t for _, t in nominal]),
         changed_flights=np.stack([f for f, _ in changed]), changed_failed_at=np.array([t for _, t in changed]))
 
@@ -277,8 +292,11 @@ def _learning_records(exp_id: str, label: str, rec: AltitudeHybridRecords) -> li
                    *mean_std(success.mean(axis=1)), len(rec.run_index))]
 
 
-def _garl_records(exp_id: str, rec: AltitudeHybridRecords) -> list[Record]:
-    return _step_records(exp_id, "GARL (EBP), frozen", rec.garl_flights, rec.garl_failed_at)
+def _garl_records(exp_id: str, rec: AltitudeHybridRecords, cloned: bool = False) -> list[Record]:
+    out = _step_records(exp_id, "GARL (EBP), frozen", rec.garl_flights, rec.garl_failed_at)
+    if cloned:
+        out += _step_records(exp_id, "cloned table, before TD", rec.cloned_flights, rec.cloned_failed_at)
+    return out
 
 
 def _learned_records(exp_id: str, study: dict, labels, changed: bool = False) -> list[Record]:
@@ -298,7 +316,7 @@ def _summary(kind: str):
         if kind == "4.8":
             return _garl_records(exp.id, study[SINGLE])
         if kind == "4.10":
-            return _garl_records(exp.id, study[SINGLE]) + _learned_records(exp.id, study, [SINGLE])
+            return _garl_records(exp.id, study[SINGLE], cloned=True) + _learned_records(exp.id, study, [SINGLE])
         if kind == "5.20":
             return _learned_records(exp.id, study, list(study))
         return _learned_records(exp.id, study, list(study), changed=True)
@@ -366,7 +384,8 @@ def _figures(kind: str):
             cols = {"GARL (EBP), frozen": study[SINGLE].garl_flights}
             title = "Fig. 4.8: the altitude system under the EBP-based GARL controller (from h = +100 ft)"
         elif kind == "4.10":
-            cols = {"GARL (EBP), frozen": study[SINGLE].garl_flights, SINGLE: study[SINGLE].flights}
+            cols = {"GARL (EBP), frozen": study[SINGLE].garl_flights,
+                    "cloned table, before TD": study[SINGLE].cloned_flights, SINGLE: study[SINGLE].flights}
             title = "Fig. 4.10: the altitude system under HGATDRL (GARL → cloning → SARSA(λ)), beside its GARL policy"
         elif kind == "5.20":
             cols = {label: rec.flights for label, rec in study.items()}
@@ -374,7 +393,7 @@ def _figures(kind: str):
         else:
             cols = {AMRLS + ", nominal A": study[AMRLS].flights, AMRLS + ", changed A": study[AMRLS].changed_flights}
             title = "Fig. 5.22: the AMRLS-of-HGATDRL controller on the changed A matrix of §5.5.2"
-        return [flight_panels(out_dir / f"figure-{kind}", cols, title)]
+        return [flight_panels(out_dir / f"figure-{kind}.png", cols, title)]
     return figures
 
 
