@@ -137,7 +137,7 @@ def _search(seed: int, run: int, jobs):
     return _SEARCHES[key]
 
 
-def fly(params, controller, seconds: float = FLIGHT_SECONDS) -> tuple[np.ndarray, float]:
+def fly(params, controller, seconds: float | None = None) -> tuple[np.ndarray, float]:
     """A flight from the nominal start under ``controller(obs) -> action``, the task's deadline lifted.
 
     Returns ``(flight (n + 1, 6): u, w, q, θ, h, δ_e every τ — the last δ_e repeats —, failed_at)``,
@@ -145,7 +145,7 @@ def fly(params, controller, seconds: float = FLIGHT_SECONDS) -> tuple[np.ndarray
     The flight stops at a limit.
     """
     task = _task(params).with_params(reach_time=1e9)
-    n = int(round(seconds / params[altitude.P_TAU]))
+    n = int(round((FLIGHT_SECONDS if seconds is None else seconds) / params[altitude.P_TAU]))
     states = np.full((n + 1, altitude.STATE_SIZE), np.nan)
     deltas = np.full(n + 1, np.nan)
     obs = np.zeros(altitude.OBS_SIZE)
@@ -262,7 +262,8 @@ def step_row(flight: np.ndarray, params=NOMINAL) -> dict[str, float]:
     tau = params[altitude.P_TAU]
     h0 = params[altitude.P_H0]
     t = np.arange(int(valid.sum())) * tau
-    m = step_metrics(t, h0 - flight[valid, H], h0, flight[valid, 5][:-1], tau)
+    with np.errstate(invalid="ignore", divide="ignore"):  # step_info divides by a final value that may be 0
+        m = step_metrics(t, h0 - flight[valid, H], h0, flight[valid, 5][:-1], tau)
     os = m.overshoot / 100.0
     zeta = 1.0 if os <= 0 else -math.log(os) / math.sqrt(math.pi ** 2 + math.log(os) ** 2)
     return {"overshoot": m.overshoot, "rise_time": m.rise_time, "settling_time": m.settling_time,
