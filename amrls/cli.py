@@ -1,4 +1,4 @@
-"""The ``amrls`` command line: list, reproduce, train, evaluate, evolve, bench.
+"""The ``amrls`` command line: list, reproduce, train, evaluate, evolve, hybrid, bench.
 
 Every bad input ends with one line ``amrls: error: …`` and exit status 2.
 """
@@ -450,6 +450,60 @@ def evolve(env_id, policy, generations, population, children, exemplars, starts,
                                            metadata={"best_fitness": result.best_fitness, "seed": seed,
                                                      "config": {k: v for k, v in vars(config).items()}}))
     click.echo(json.dumps(summary, indent=2, ensure_ascii=False))
+
+
+@cli.command()
+@click.option("--env", "env_id", default="cartpole", show_default=True, help="A registered task (cartpole, pitch, altitude, …).")
+@click.option("--learner", "learners", multiple=True, help=LEARNER_HELP)
+@click.option("--rule", help=RULE_HELP)
+@click.option("--exploration", help=EXPLORATION_HELP)
+@click.option("--generations", type=click.IntRange(min=1), default=20, show_default=True)
+@click.option("--population", type=int, default=20, show_default=True, help="N_c, even.")
+@click.option("--exemplars", type=int, default=100, show_default=True, help="N_g of the EBP.")
+@click.option("--starts", type=int, default=4, show_default=True, help="GARL start states per evaluation (the task's random start when it has one).")
+@click.option("--garl-steps", type=int, default=3000, show_default=True, help="GARL episode cap; the cloned rollouts last as long.")
+@click.option("--error", default=None, metavar="INDEX:LIMIT", help="Fitness Eq. 4.1, Σ (1 − |obs[INDEX]/LIMIT|) (default: the task's Eq. 4.10 or return).")
+@click.option("--episodes", type=click.IntRange(min=1, max=MAX_EPISODES), default=50, show_default=True, help="On-line TD episodes.")
+@click.option("--max-steps", type=click.IntRange(min=1, max=MAX_EPISODES), default=5000, show_default=True, help="On-line episode cap.")
+@click.option("--runs", type=click.IntRange(min=1, max=MAX_RUNS), default=1, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--jobs", type=click.IntRange(min=1), default=None, help="Threads (default: all cores).")
+def hybrid(env_id, learners, rule, exploration, generations, population, exemplars, starts, garl_steps, error, episodes,
+           max_steps, runs, seed, jobs):
+    """HGATDRL (§4.4): GARL (EBP) → experience cloning (§4.3) into the task's feature map → on-line TD; print a
+    JSON summary."""
+    import numpy as np
+
+    from amrls.envs import get_task
+    from amrls.evolution.evaluate import error_reward, return_fitness
+    from amrls.evolution.garl import GARLConfig, TaskLandscape
+    from amrls.evolution.hybrid import hgatdrl
+
+    spec, _ = _spec_from_options(None, learners or ("sarsa_lambda",), rule, None, exploration)
+    info = get_task(env_id)
+    task = info.make()
+    search_task = task.with_params(random_start=1.0) if "random_start" in info.parameter_names else task
+    options = {}
+    if error is not None:
+        index, _, limit = error.partition(":")
+        try:
+            options = dict(fitness=return_fitness, step_value=error_reward,
+                           fit_params=np.array([1.0, float(limit), float(int(index))]))
+        except ValueError:
+            _fail(f"--error must be INDEX:LIMIT (an observation index and its limit), got {error!r}")
+        if not 0 <= int(index) < info.obs_size or not float(limit) > 0:
+            _fail(f"--error: index must lie in 0..{info.obs_size - 1} and the limit be > 0, got {error!r}")
+    config = GARLConfig(population=population, children=2, generations=generations, n_exemplars=exemplars,
+                        n_starts=starts, max_steps=garl_steps)
+    rec = hgatdrl(spec, TaskLandscape(search_task, jobs=jobs, **options), info.default_features(), garl_config=config,
+                  runs=runs, max_episodes=episodes, episode_cap=max_steps, task=task, seed=seed, jobs=jobs)
+    last = rec.steps[:, -min(10, episodes):]
+    click.echo(json.dumps({"env": env_id, "ensemble": spec.label, "runs": runs,
+                           "garl_fitness": [round(float(f), 4) for f in rec.garl_fitness],
+                           "cloned_cells": rec.cloned_cells.tolist(), "cloned_pairs": rec.cloned_pairs.tolist(),
+                           "first_episode_steps": rec.steps[:, 0].tolist(),
+                           "mean_steps_last_10": [round(float(v), 1) for v in last.mean(axis=1)]},
+                          indent=2, ensure_ascii=False))
 
 
 @cli.command()

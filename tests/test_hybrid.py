@@ -128,3 +128,13 @@ def test_a_short_hgatdrl_run_on_the_altitude_task():
     assert rec.state.W[:, 0, :altitude.N_ACTIONS].any(axis=(1, 2)).all()
     with pytest.raises(ValueError, match="searches a TaskLandscape"):
         hgatdrl(spec, "altitude", features, garl_config=config, runs=1, max_episodes=1, episode_cap=10)
+
+
+def test_cli_bad_input_is_one_line(capsys):
+    from amrls.cli import main
+
+    assert main(["hybrid", "--env", "altitude", "--error", "9:300"]) == 2
+    assert main(["hybrid", "--env", "nope"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["amrls: error: --error: index must lie in 0..4 and the limit be > 0, got '9:300'",
+                   err[1]] and err[1].startswith("amrls: error: unknown task 'nope'")
