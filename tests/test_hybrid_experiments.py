@@ -11,6 +11,7 @@ pytest.importorskip("control")
 
 from amrls.experiments import EXPERIMENTS, STUDY_SIZES, reproduce, studies_for  # noqa: E402
 from amrls.experiments import hybrid as hy  # noqa: E402
+from amrls.experiments.altitude import STEP_COLUMNS  # noqa: E402
 
 IDS = ["figure-4.8", "figure-4.10", "figure-5.20", "figure-5.22"]
 
@@ -40,11 +41,11 @@ def test_outputs_and_rows(outputs):
         assert {p.name for p in folder.iterdir()} >= {"report.md", "summary.json", "step-response.md",
                                                      f"{exp_id}.png"}
         rows = {(r["row"], r["column"]) for r in json.loads((folder / "summary.json").read_text())}
-        assert all((row, "holds") in rows for row, column in rows if column in hy.STEP_COLUMNS)
+        assert all((row, "holds") in rows for row, column in rows if column in STEP_COLUMNS)
     records, _ = written["figure-4.10"]
     labels = {r.row for r in records}
-    assert labels == {"GARL (EBP), frozen", "cloned table, before TD", hy.SINGLE}
-    assert {r.row for r in written["figure-5.22"][0]} >= {hy.AMRLS + ", changed A"}
+    assert labels == {"GARL (EBP), frozen", "cloned table, before TD", hy.SINGLE, *hy.CLASSICAL}
+    assert {r.row for r in written["figure-5.22"][0]} >= {hy.AMRLS + ", changed A", "LQI, 15 angles, changed A"}
 
 
 def test_conditions_share_the_garl_policy_of_each_run(outputs):

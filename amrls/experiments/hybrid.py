@@ -23,14 +23,16 @@ altitude). Every run of study ``altitude-hgatdrl`` is one HGATDRL pipeline
    name the rule). Run ``r`` of every condition starts from the same GARL policy
    (a shared GARL stream), so the conditions differ only in what the TD phase does.
 
-After training, each run's controllers fly :data:`FLIGHT_SECONDS` s from +100 ft:
-the GARL policy (Fig. 4.8) and each condition's greedy policy (ε = 0), on the
-nominal model and, for Fig. 5.22, on the changed A of §5.5.2. The flights
-ignore the task's 40-s deadline (so that a slow controller is still drawn and
-measured) but stop at a limit; a flight "holds" when it breaks no rule of the
-task (limits, |h| < 10 ft from 40 s). The step-response table measures each
-flight as the response to a −100 ft altitude step (overshoot, 10–90 % rise, 2 %
-settling, steady-state error, damping ratio from the overshoot).
+After training, each run's controllers fly :data:`FLIGHT_SECONDS` s from +100 ft
+(:func:`amrls.envs.altitude_lqr.rollout`, as the altitude section flies its
+learners and its classical controllers): the GARL policy (Fig. 4.8), the cloned
+table's greedy policy before any TD update, each condition's greedy policy after
+it (ε = 0), on the nominal model and, for Fig. 5.22, on the changed A of §5.5.2.
+A flight goes on past a broken rule; it "holds" when it breaks none (limits,
+|h| < 10 ft from 40 s). The step-response table is the altitude section's
+(:func:`amrls.experiments.altitude.step_rows`: overshoot, rise, 2 % settling,
+steady-state error, damping ratio, effort, over the flights that hold), with its
+classical controllers (LQR and LQI on the 15 angles) beside the learned ones.
 
 Settings the text leaves open, ours: α = 0.1 (one active feature), γ = 0.99,
 replacing traces, ε-greedy with ε = 0.05·0.95^episode, accumulative weights.
@@ -45,21 +47,21 @@ from pathlib import Path
 
 import numpy as np
 
-from amrls.ensemble import AMRLSAgent, EnsembleSpec
+from amrls.ensemble import EnsembleSpec
 from amrls.envs import altitude
-from amrls.envs.protocol import get_task, step_once
+from amrls.envs import altitude_lqr as lqr
+from amrls.envs.protocol import get_task
 from amrls.evolution.cloning import clone_policy, initial_state
 from amrls.evolution.evaluate import error_reward, return_fitness
 from amrls.evolution.garl import GARLConfig, TaskLandscape
 from amrls.evolution.hybrid import HybridRecords, evolve, hgatdrl
 from amrls.evolution.policies import policy_action
-from amrls.experiments import plotting as _plotting  # noqa: F401  (selects the Agg backend)
-from amrls.experiments.base import Experiment, Record, Study, condition_stream, mean_std
+from amrls.experiments.altitude import altitude_panels, classical_flights, flight_array, step_rows
+from amrls.experiments.base import Experiment, Record, Study, condition_stream, mean_std, trained_agent
+from amrls.experiments.pitch import write_step_table
 from amrls.exploration import ExplorationSpec
 from amrls.learners import LearnerSpec
 from amrls.weights import WeightSpec
-
-import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
 
 STUDY = "altitude-hgatdrl"
 RUNS = 10
@@ -137,45 +139,15 @@ def _search(seed: int, run: int, jobs):
     return _SEARCHES[key]
 
 
-def fly(params, controller, seconds: float | None = None) -> tuple[np.ndarray, float]:
-    """A flight from the nominal start under ``controller(obs) -> action``, the task's deadline lifted.
-
-    Returns ``(flight (n + 1, 6): u, w, q, θ, h, δ_e every τ — the last δ_e repeats —, failed_at)``,
-    ``failed_at`` the time the task's rules are first broken (a limit, or |h| ≥ 10 ft from 40 s; NaN: never).
-    The flight stops at a limit.
-    """
-    task = _task(params).with_params(reach_time=1e9)
-    n = int(round((FLIGHT_SECONDS if seconds is None else seconds) / params[altitude.P_TAU]))
-    states = np.full((n + 1, altitude.STATE_SIZE), np.nan)
-    deltas = np.full(n + 1, np.nan)
-    obs = np.zeros(altitude.OBS_SIZE)
-    states[0] = 0.0
-    states[0, H] = params[altitude.P_H0]
-    obs[:] = states[0, :altitude.OBS_SIZE]
-    for k in range(n):
-        a = int(controller(obs))
-        deltas[k] = params[altitude.P_ELEVATOR + a]
-        _, terminated = step_once(task, states[k], a, states[k + 1], obs)
-        if terminated:
-            break
-    last = int(np.flatnonzero(np.isfinite(states[:, 0]))[-1])
-    deltas[last] = deltas[last - 1] if last > 0 else 0.0
-    flight = np.column_stack([states[:, :altitude.N_STATE], deltas])
-    return flight, failed_at(flight, params)
-
-
-def failed_at(flight: np.ndarray, params) -> float:
-    """When a flight first breaks a rule of the task (NaN: never; a flight cut short at a limit fails there)."""
-    tau = params[altitude.P_TAU]
-    valid = np.isfinite(flight[:, 0])
-    t = np.arange(flight.shape[0]) * tau
-    out = (np.abs(flight[:, :altitude.N_STATE]) > LIMITS).any(axis=1) | ~valid
-    late = (t >= params[altitude.P_REACH_TIME] - 1e-9) & (np.abs(flight[:, H]) >= params[altitude.P_BAND])
-    bad = np.flatnonzero(out | (late & valid))
-    return float(t[bad[0]]) if bad.size else math.nan
+def fly(params, policy, seconds: float | None = None) -> lqr.Rollout:
+    """A flight from the task's start under ``policy(obs) -> action`` (:func:`amrls.envs.altitude_lqr.rollout`,
+    the altitude section's flights: past a failure, which ``failed_at`` dates)."""
+    return lqr.rollout(params, lambda obs: altitude.elevator(params, int(policy(obs))),
+                       FLIGHT_SECONDS if seconds is None else seconds)
 
 
 def garl_controller(genome, scale):
+    """A frozen EBP policy as ``obs -> action`` (the nearest exemplar's, as GARL evaluated it)."""
     work = np.zeros(max(genome.size // (altitude.OBS_SIZE + 1), 1))
     genome = np.ascontiguousarray(genome)
     return lambda obs: policy_action(0, genome, np.ascontiguousarray(obs), scale, altitude.N_ACTIONS, work)
@@ -183,15 +155,13 @@ def garl_controller(genome, scale):
 
 def greedy_controller(spec: EnsembleSpec, state, run: int):
     """Run ``run``'s greedy policy (its learned W, ρ, weights; its own stream for ties) as ``obs -> action``."""
-    agent = AMRLSAgent(spec, n_actions=altitude.N_ACTIONS, feature_map=FEATURES)
-    for name in ("W", "rho", "weights", "weight_memory", "rng"):
-        getattr(agent.state, name)[0] = getattr(state, name)[run]
-    return agent.greedy_action
+    return trained_agent(spec, state, run, FEATURES, altitude.N_ACTIONS).greedy_action
 
 
 @dataclass
 class AltitudeHybridRecords(HybridRecords):
-    """:class:`HybridRecords` plus each run's flights (``(runs, n + 1, 6)``, :func:`fly`) and their failure times:
+    """:class:`HybridRecords` plus each run's flights (``(runs, n + 1, 6)``: u, w, q, θ, h, δ_e, :func:`fly`,
+    :func:`~amrls.experiments.altitude.flight_array`) and their failure times:
     the frozen GARL policy's, the cloned table's greedy policy before any TD update, the learned greedy policy's
     on the nominal model and on the changed A."""
 
@@ -203,6 +173,14 @@ class AltitudeHybridRecords(HybridRecords):
     flight_failed_at: np.ndarray | None = None
     changed_flights: np.ndarray | None = None
     changed_failed_at: np.ndarray | None = None
+
+    def rollouts(self, which: str = "") -> list[lqr.Rollout]:
+        """The flights ``which`` (``"garl"``, ``"cloned"``, ``""`` learned, ``"changed"``) as rollouts."""
+        flights = getattr(self, f"{which}_flights" if which else "flights")
+        failed = getattr(self, f"{which}_failed_at" if which else "flight_failed_at")
+        t = np.arange(flights.shape[1]) * altitude.TAU
+        return [lqr.Rollout(t, f[:, :altitude.N_STATE], f[:-1, altitude.N_STATE], float(x))
+                for f, x in zip(flights, failed)]
 
 
 def run_hybrid(spec: EnsembleSpec, *, runs: int, seed: int, stream: int, first_run: int, jobs: int | None
@@ -226,12 +204,13 @@ def run_hybrid(spec: EnsembleSpec, *, runs: int, seed: int, stream: int, first_r
     changed = [fly(CHANGED, greedy_controller(spec, rec.state, k)) for k in range(runs)]
     base = {f.name: getattr(rec, f.name) for f in fields(HybridRecords)}
     base["state"] = None
-    return AltitudeHybridRecords(
-        **base,
-        garl_flights=np.stack([f for f, _ in garl]), garl_failed_at=np.array([t for _, t in garl]),
-        cloned_flights=np.stack([f for f, _ in cloned]), cloned_failed_at=np.array([t for _, t in cloned]),
-        flights=np.stack([f for f, _ in nominal]), flight_failed_at=np.array([t for _, t in nominal]),
-        changed_flights=np.stack([f for f, _ in changed]), changed_failed_at=np.array([t for _, t in changed]))
+
+    def pack(flights):
+        return np.stack([flight_array(f) for f in flights]), np.array([f.failed_at for f in flights])
+
+    (gf, gt), (cf, ct), (nf, nt), (xf, xt) = (pack(garl), pack(cloned), pack(nominal), pack(changed))
+    return AltitudeHybridRecords(**base, garl_flights=gf, garl_failed_at=gt, cloned_flights=cf, cloned_failed_at=ct,
+                                 flights=nf, flight_failed_at=nt, changed_flights=xf, changed_failed_at=xt)
 
 
 STUDIES = {
@@ -243,46 +222,6 @@ STUDIES = {
 
 # --------------------------------------------------------------------------- step responses and summaries
 
-STEP_COLUMNS = {
-    "overshoot": "overshoot, % of the 100-ft step",
-    "rise_time": "10–90 % rise time, s",
-    "settling_time": "2 % settling time, s",
-    "steady_state_error": "steady-state error, % of the step",
-    "damping_ratio": "damping ratio from the overshoot (the text asks for about 0.5)",
-}
-
-
-def step_row(flight: np.ndarray, params=NOMINAL) -> dict[str, float]:
-    """A flight from +h0 as the response ``y = h0 − h`` to an h0 step (:func:`amrls.envs.pitch_lqr.step_metrics`:
-    python-control's ``step_info``, final value the mean of the last second), with the damping ratio of a
-    second-order system of the same overshoot, ``ζ = −ln(OS)/√(π² + ln² OS)`` (1 without overshoot)."""
-    from amrls.envs.pitch_lqr import step_metrics
-
-    valid = np.isfinite(flight[:, 0])
-    tau = params[altitude.P_TAU]
-    h0 = params[altitude.P_H0]
-    t = np.arange(int(valid.sum())) * tau
-    with np.errstate(invalid="ignore", divide="ignore"):  # step_info divides by a final value that may be 0
-        m = step_metrics(t, h0 - flight[valid, H], h0, flight[valid, 5][:-1], tau)
-    os = m.overshoot / 100.0
-    zeta = 1.0 if os <= 0 else -math.log(os) / math.sqrt(math.pi ** 2 + math.log(os) ** 2)
-    return {"overshoot": m.overshoot, "rise_time": m.rise_time, "settling_time": m.settling_time,
-            "steady_state_error": m.steady_state_error, "damping_ratio": zeta}
-
-
-def _step_records(exp_id: str, label: str, flights, failed) -> list[Record]:
-    """The step table's row of one controller: each metric over the flights that hold (``runs``: how many)."""
-    rows = [step_row(f) for f, t in zip(flights, failed) if math.isnan(t)]
-    out = [Record(exp_id, label, "holds", "share of flights that break no rule of the task in 100 s",
-                  *mean_std(np.isnan(np.asarray(failed)).astype(float)), len(failed))]
-    for name, meaning in STEP_COLUMNS.items():
-        values = np.array([r[name] for r in rows])
-        finite = values[np.isfinite(values)]
-        mean, std = mean_std(finite) if finite.size else (math.nan, math.nan)
-        out.append(Record(exp_id, label, name, meaning + " (over the flights that hold)", mean, std, int(finite.size)))
-    return out
-
-
 def _learning_records(exp_id: str, label: str, rec: AltitudeHybridRecords) -> list[Record]:
     success = rec.steps >= SUCCESS_STEPS
     return [Record(exp_id, label, "garl fitness", "Eq. (4.1) fitness of the frozen GARL policy (mean of its starts)",
@@ -293,10 +232,15 @@ def _learning_records(exp_id: str, label: str, rec: AltitudeHybridRecords) -> li
                    *mean_std(success.mean(axis=1)), len(rec.run_index))]
 
 
+GARL_ROW, CLONED_ROW = "GARL (EBP), frozen", "cloned table, before TD"
+CLASSICAL = ("LQR, 15 angles", "LQI, 15 angles")
+"""The altitude section's classical controllers set beside the learned ones (:func:`classical_flights`)."""
+
+
 def _garl_records(exp_id: str, rec: AltitudeHybridRecords, cloned: bool = False) -> list[Record]:
-    out = _step_records(exp_id, "GARL (EBP), frozen", rec.garl_flights, rec.garl_failed_at)
+    out = step_rows(exp_id, GARL_ROW, rec.rollouts("garl"))
     if cloned:
-        out += _step_records(exp_id, "cloned table, before TD", rec.cloned_flights, rec.cloned_failed_at)
+        out += step_rows(exp_id, CLONED_ROW, rec.rollouts("cloned"))
     return out
 
 
@@ -304,97 +248,60 @@ def _learned_records(exp_id: str, study: dict, labels, changed: bool = False) ->
     out = []
     for label in labels:
         rec = study[label]
-        flights, failed = (rec.changed_flights, rec.changed_failed_at) if changed else (rec.flights,
-                                                                                          rec.flight_failed_at)
-        out += _learning_records(exp_id, label, rec) + _step_records(
-            exp_id, label + (", changed A" if changed else ""), flights, failed)
+        out += _learning_records(exp_id, label, rec)
+        if changed:
+            out += step_rows(exp_id, label + ", changed A", rec.rollouts("changed"), CHANGED)
+        else:
+            out += step_rows(exp_id, label, rec.rollouts())
     return out
+
+
+def _classical_records(exp_id: str, params=None) -> list[Record]:
+    params = NOMINAL if params is None else params
+    flights = classical_flights(params)
+    suffix = ", changed A" if params is CHANGED else ""
+    return [r for name in CLASSICAL for r in step_rows(exp_id, name + suffix, [flights[name]], params)]
 
 
 def _summary(kind: str):
     def summarize(results, exp):
         study = results[STUDY]
         if kind == "4.8":
-            return _garl_records(exp.id, study[SINGLE])
-        if kind == "4.10":
-            return _garl_records(exp.id, study[SINGLE], cloned=True) + _learned_records(exp.id, study, [SINGLE])
-        if kind == "5.20":
-            return _learned_records(exp.id, study, list(study))
-        return _learned_records(exp.id, study, list(study), changed=True)
+            rows = _garl_records(exp.id, study[SINGLE])
+        elif kind == "4.10":
+            rows = _garl_records(exp.id, study[SINGLE], cloned=True) + _learned_records(exp.id, study, [SINGLE])
+        elif kind == "5.20":
+            rows = _learned_records(exp.id, study, list(study))
+        else:
+            return _learned_records(exp.id, study, list(study), changed=True) + _classical_records(exp.id, CHANGED)
+        return rows + _classical_records(exp.id)
     return summarize
 
 
 # --------------------------------------------------------------------------- figures
-
-ROWS = (("h (ft)", H, 1.0), ("θ (deg)", 3, 180 / math.pi), ("q (deg/s)", 2, 180 / math.pi),
-        ("δe (deg)", 5, 180 / math.pi))
-
-
-def flight_panels(path: Path, columns: dict[str, np.ndarray], title: str) -> Path:
-    """h, θ, q, δ_e against time, one column per controller: every run thin, run 1 bold; the ±10-ft band."""
-    from amrls.experiments.plotting import save_figure
-
-    fig, axes = plt.subplots(len(ROWS), len(columns), figsize=(3.4 * len(columns), 8.0), sharex=True, squeeze=False)
-    for j, (label, flights) in enumerate(columns.items()):
-        t = np.arange(flights.shape[1]) * NOMINAL[altitude.P_TAU]
-        for i, (name, col, unit) in enumerate(ROWS):
-            ax = axes[i, j]
-            for k in range(flights.shape[0] - 1, -1, -1):
-                ax.plot(t, flights[k, :, col] * unit, lw=1.4 if k == 0 else 0.5,
-                        color="tab:blue" if k == 0 else "0.6", zorder=3 if k == 0 else 2,
-                        drawstyle="steps-post" if col == 5 else "default")
-            if col == H:
-                ax.axhspan(-10, 10, color="tab:green", alpha=0.12, lw=0)
-            ax.grid(alpha=0.3)
-            if j == 0:
-                ax.set_ylabel(name, fontsize=9)
-            if i == 0:
-                ax.set_title(f"{label} ({flights.shape[0]} runs)", fontsize=9)
-        axes[-1, j].set_xlabel("t (s)")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    return save_figure(fig, path)
-
-
-def step_table(path: Path, records: list[Record]) -> Path:
-    """The step-response table of an experiment as markdown, one row per controller."""
-    rows: dict[str, dict[str, Record]] = {}
-    for rec in records:
-        if rec.column in STEP_COLUMNS or rec.column == "holds":
-            rows.setdefault(rec.row, {})[rec.column] = rec
-    columns = ["holds", *STEP_COLUMNS]
-
-    def cell(rec):
-        if rec is None or not math.isfinite(rec.mean):
-            return "—" if rec is None else f"— ({rec.runs})"
-        return f"{rec.mean:.3g} ± {rec.std:.2g} ({rec.runs})"
-
-    lines = ["| controller | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
-    lines += [f"| {row} | " + " | ".join(cell(cells.get(c)) for c in columns) + " |" for row, cells in rows.items()]
-    path.write_text("# Step-response table\n\nmean ± std (flights measured), from h = +100 ft.\n\n"
-                    + "\n".join(lines) + "\n\n" + "\n".join(f"* {c}: {m}" for c, m in STEP_COLUMNS.items()) + "\n")
-    return path
 
 
 def _figures(kind: str):
     def figures(results, out_dir: Path):
         study = results[STUDY]
         records = _summary(kind)(results, Experiment(f"figure-{kind}", "", "", (STUDY,), None))
-        step_table(out_dir / "step-response.md", records)
+        write_step_table(out_dir / "step-response.md", records, None, "goal")
+        params = CHANGED if kind == "5.22" else NOMINAL
+        reference = classical_flights(params)["LQI, 15 angles"]
         if kind == "4.8":
-            cols = {"GARL (EBP), frozen": study[SINGLE].garl_flights}
+            cols = {GARL_ROW: study[SINGLE].rollouts("garl")}
             title = "Fig. 4.8: the altitude system under the EBP-based GARL controller (from h = +100 ft)"
         elif kind == "4.10":
-            cols = {"GARL (EBP), frozen": study[SINGLE].garl_flights,
-                    "cloned table, before TD": study[SINGLE].cloned_flights, SINGLE: study[SINGLE].flights}
+            cols = {GARL_ROW: study[SINGLE].rollouts("garl"), CLONED_ROW: study[SINGLE].rollouts("cloned"),
+                    SINGLE: study[SINGLE].rollouts()}
             title = "Fig. 4.10: the altitude system under HGATDRL (GARL → cloning → SARSA(λ)), beside its GARL policy"
         elif kind == "5.20":
-            cols = {label: rec.flights for label, rec in study.items()}
+            cols = {label: rec.rollouts() for label, rec in study.items()}
             title = "Fig. 5.20: AMRLS of three HGATDRL SARSA(λ) learners (λ = 0.8, 0.5, 0.3), and each alone"
         else:
-            cols = {AMRLS + ", nominal A": study[AMRLS].flights, AMRLS + ", changed A": study[AMRLS].changed_flights}
+            cols = {AMRLS + ", nominal A": study[AMRLS].rollouts(), AMRLS + ", changed A": study[AMRLS].rollouts("changed")}
             title = "Fig. 5.22: the AMRLS-of-HGATDRL controller on the changed A matrix of §5.5.2"
-        return [flight_panels(out_dir / f"figure-{kind}.png", cols, title)]
+        return [altitude_panels(out_dir / f"figure-{kind}.png", cols, title, reference, "LQI, 15 angles")]
     return figures
 
 
