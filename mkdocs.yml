@@ -28,6 +28,7 @@ nav:
   - Your own environment: own-environment.md
   - GA policy search (GARL): evolution.md
   - Aircraft pitch control: pitch.md
+  - Experience cloning and HGATDRL: hybrid.md
   - Output files: outputs.md
   - Beyond the dissertation: ensemble-quality.md
   - Bad input and limits: robustness.md

@@ -317,13 +317,40 @@ SETTINGS_NOTE = (
     f"{FLIGHT_SECONDS:g} s from +100 ft, greedy, the task's 40-s deadline lifted; 'holds' = no rule of the task broken."
 )
 
+MEASURED = (
+    "Measured (10 runs, seed 0; the dissertation prints curves, no numbers). GARL (EBP, N_c = 20, 30 generations): "
+    "Eq. (4.1) fitness 2,483 ± 385 (at most ≈ 3,000); 1 of its 10 flights holds (overshoot 25 %, 2 % settling "
+    "21.9 s, steady-state error 2.0 %, ζ = 0.40); 6 more stay inside the limits for 40 s but are not within 10 ft "
+    "at the deadline, 3 break a limit (29–66 s). The cloned table (137–325 of the 15,552 sections get a value) "
+    "flown before any TD update: 1 of 10 holds, 5 break a limit (18–66 s). After 50 on-line SARSA(λ) episodes no "
+    "flight of any condition holds: λ = 0.8, 0.5, 0.3 and AMRLS break a limit in 8, 8, 9 and 9 of 10 flights, "
+    "half of them within 6 s; no on-line episode of λ = 0.8, 0.5 or AMRLS succeeded (λ = 0.3: 1.8 % of "
+    "episodes); episodes last 915, 782, 1,011 and 908 steps on average. Classical, same measurement: LQI on the "
+    "15 angles holds with overshoot 11.8 %, settling 38.9 s, steady-state error 0.7 %, ζ = 0.56; LQR on the 15 "
+    "angles overshoot 10 %, settling 63.9 s, error 4.7 %."
+)
+WHY = (
+    " Not reproduced: 'HGATDRL converges faster and with less overshoot than the GARL controller' (ours holds in 0 "
+    "of 10 flights against GARL's 1) and 'AMRLS of HGATDRL lowers the steady-state error' (no AMRLS flight holds, "
+    "so there is no steady state to measure). Why, as far as we can tell: Table 5.16's sections are coarse beside "
+    "the exemplars, so a cell collects pairs of several actions (the majority is kept) and the cells the policy "
+    "never visited hold Q = 0 for every action, where greedy ties draw a random elevator angle — the cloned "
+    "table's δ_e chatters over the full ±5° (figure-4.10) where the GARL policy's does not; the 50 TD episodes do "
+    "not repair it. A reading we did not implement: §4.3's 'the state of the exemplar is the state of the "
+    "Q-value table' and 'enlarge the table by adding the records' may mean a case-based table whose states are "
+    "the exemplars and recorded states themselves (nearest-exemplar cells), not a fixed grid."
+)
+
 EXPERIMENTS = [
     Experiment("figure-4.8", "Altitude: the EBP-based GARL controller", "§4.2.2, Figure 4.8", (STUDY,),
-               _summary("4.8"), _figures("4.8"), notes=SETTINGS_NOTE),
+               _summary("4.8"), _figures("4.8"), notes=SETTINGS_NOTE, comparison=MEASURED + WHY),
     Experiment("figure-4.10", "Altitude: HGATDRL (GARL → experience cloning → SARSA(λ))", "§4.4.2, Figure 4.10",
-               (STUDY,), _summary("4.10"), _figures("4.10"), notes=SETTINGS_NOTE),
+               (STUDY,), _summary("4.10"), _figures("4.10"), notes=SETTINGS_NOTE, comparison=MEASURED + WHY),
     Experiment("figure-5.20", "Altitude: AMRLS of three HGATDRL learners (λ = 0.8, 0.5, 0.3)", "§5.5.2, Figure 5.20",
-               (STUDY,), _summary("5.20"), _figures("5.20"), notes=SETTINGS_NOTE),
+               (STUDY,), _summary("5.20"), _figures("5.20"), notes=SETTINGS_NOTE, comparison=MEASURED + WHY),
     Experiment("figure-5.22", "Altitude: the AMRLS-of-HGATDRL controller on the changed A", "§5.5.2, Figure 5.22",
-               (STUDY,), _summary("5.22"), _figures("5.22"), notes=SETTINGS_NOTE),
+               (STUDY,), _summary("5.22"), _figures("5.22"), notes=SETTINGS_NOTE,
+               comparison=MEASURED + " On the changed A no flight of any condition holds either: the more damped "
+               "model (a33 = −4.41) keeps most of them inside the limits (1–3 of 10 break one) but none within 10 ft at "
+               "40 s; the LQR on the 15 angles holds there (overshoot 1 %, error 2 %), the LQI does not." + WHY),
 ]
