@@ -29,6 +29,7 @@ nav:
   - GA policy search (GARL): evolution.md
   - Aircraft pitch control: pitch.md
   - Boeing 747 altitude control: altitude.md
+  - Experience cloning and HGATDRL: hybrid.md
   - Output files: outputs.md
   - Running on a cluster (Ray): cluster.md
   - Beyond the dissertation: ensemble-quality.md

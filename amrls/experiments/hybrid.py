@@ -1,0 +1,356 @@
+"""§4.2.2, §4.4.2 and §5.5.2 on the 747 altitude task: the GARL controller (Fig. 4.8), HGATDRL (Fig. 4.10),
+AMRLS of three HGATDRL learners (Fig. 5.20) and the same controller on the changed A (Fig. 5.22).
+
+The task is :mod:`amrls.envs.altitude` (Eq. 5.7, Euler at τ = 0.02 s, the 15
+elevator angles of Eq. 5.8, the limits with q and θ in deg(/s), the reward of
+the listing after Eq. 5.9; an episode starts 100 ft above the assigned
+altitude). Every run of study ``altitude-hgatdrl`` is one HGATDRL pipeline
+(:mod:`amrls.evolution.hybrid`):
+
+1. **GARL** (§4.1, §4.2.2): EBP policies of :data:`N_EXEMPLARS` exemplars drawn in
+   the limits, population :data:`POPULATION`, :data:`CHILDREN` children a family,
+   :data:`GENERATIONS` generations; fitness Eq. (4.1), ``Σ REWARD·(1 − |h/h_limit|)``
+   with REWARD = 1 and h_limit = 300 ft over an episode of up to
+   :data:`GARL_STEPS` steps, the mean over :data:`GARL_STARTS` start altitudes
+   uniform in ±100 ft (the random start of §4.1.5's evaluation), drawn once per run.
+2. **Cloning** (§4.3): the best policy's exemplars and its rollouts from those
+   starts into a table over Table 5.16's 15,552 sections
+   (:func:`amrls.evolution.cloning.clone_policy`, value 1 for the cloned action).
+3. **On-line TD** (§4.4): SARSA(λ) from the cloned table for :data:`EPISODES`
+   episodes from the nominal start (+100 ft), each until failure or the task's
+   success length (5,000 steps): alone at λ = 0.8, 0.5, 0.3, and AMRLS of the
+   three (WMV, the pitch section's rule for aggregation of λ; §5.5.2 does not
+   name the rule). Run ``r`` of every condition starts from the same GARL policy
+   (a shared GARL stream), so the conditions differ only in what the TD phase does.
+
+After training, each run's controllers fly :data:`FLIGHT_SECONDS` s from +100 ft
+(:func:`amrls.envs.altitude_lqr.rollout`, as the altitude section flies its
+learners and its classical controllers): the GARL policy (Fig. 4.8), the cloned
+table's greedy policy before any TD update, each condition's greedy policy after
+it (ε = 0), on the nominal model and, for Fig. 5.22, on the changed A of §5.5.2.
+A flight goes on past a broken rule; it "holds" when it breaks none (limits,
+|h| < 10 ft from 40 s). The step-response table is the altitude section's
+(:func:`amrls.experiments.altitude.step_rows`: overshoot, rise, 2 % settling,
+steady-state error, damping ratio, effort, over the flights that hold), with its
+classical controllers (LQR and LQI on the 15 angles) beside the learned ones.
+
+Settings the text leaves open, ours: α = 0.1 (one active feature), γ = 0.99,
+replacing traces, ε-greedy with ε = 0.05·0.95^episode, accumulative weights.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from amrls.ensemble import EnsembleSpec
+from amrls.envs import altitude
+from amrls.envs import altitude_lqr as lqr
+from amrls.envs.protocol import get_task
+from amrls.evolution.cloning import clone_policy, initial_state
+from amrls.evolution.evaluate import error_reward, return_fitness
+from amrls.evolution.garl import GARLConfig, TaskLandscape
+from amrls.evolution.hybrid import HybridRecords, evolve, hgatdrl
+from amrls.evolution.policies import policy_action
+from amrls.experiments.altitude import altitude_panels, classical_flights, flight_array, step_rows
+from amrls.experiments.base import Experiment, Record, Study, condition_stream, mean_std, trained_agent
+from amrls.experiments.pitch import write_step_table
+from amrls.exploration import ExplorationSpec
+from amrls.learners import LearnerSpec
+from amrls.weights import WeightSpec
+
+STUDY = "altitude-hgatdrl"
+RUNS = 10
+POPULATION = 20
+CHILDREN = 2
+GENERATIONS = 30
+N_EXEMPLARS = 100
+GARL_STARTS = 4
+GARL_STEPS = 3000
+"""60 s: the 40-s deadline and 20 s of holding."""
+REWARD = 1.0
+"""Eq. (4.1)'s REWARD."""
+EPISODES = 50
+CLONE_VALUE = 1.0
+"""What a cloned pair gives its action (§4.3's "initial value"; module docstring)."""
+ALPHA, GAMMA = 0.1, 0.99
+LAMBDAS = (0.8, 0.5, 0.3)
+TRACES = "replacing"
+EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.05, end=0.0, rate=0.95, schedule="exponential")
+WEIGHTS = WeightSpec("accumulative")
+FLIGHT_SECONDS = 100.0
+NOMINAL = altitude.altitude_params("nominal")
+CHANGED = altitude.altitude_params("changed")
+SUCCESS_STEPS = altitude.success_steps(NOMINAL)
+FEATURES = altitude.default_features()
+LIMITS = altitude.state_limits(NOMINAL)
+H = 4
+"""Index of h in the observation and the state."""
+
+
+def garl_config() -> GARLConfig:
+    return GARLConfig(population=POPULATION, children=CHILDREN, generations=GENERATIONS, n_exemplars=N_EXEMPLARS,
+                      n_starts=GARL_STARTS, max_steps=GARL_STEPS)
+
+
+def landscape(jobs: int | None = None) -> TaskLandscape:
+    """GARL's landscape: start altitudes uniform in ±100 ft, exemplars in the limits, fitness Eq. (4.1)."""
+    task = get_task(altitude.NAME).make(dict(zip(get_task(altitude.NAME).parameter_names, NOMINAL)),
+                                        random_start=1.0)
+    return TaskLandscape(task, exemplar_ranges=(-LIMITS, LIMITS), fitness=return_fitness,
+                         fit_params=np.array([REWARD, LIMITS[H], float(H)]), step_value=error_reward, jobs=jobs)
+
+
+def _task(params):
+    info = get_task(altitude.NAME)
+    return info.make(dict(zip(info.parameter_names, params)))
+
+
+def learner(lam: float) -> LearnerSpec:
+    return LearnerSpec("sarsa_lambda", alpha=ALPHA, gamma=GAMMA, lam=lam, traces=TRACES)
+
+
+def conditions() -> dict[str, EnsembleSpec]:
+    """SARSA(λ) alone at each λ (the first is Fig. 4.10's HGATDRL) and AMRLS (WMV) of the three (Fig. 5.20)."""
+    out = {f"HGATDRL SARSA(λ={lam})": EnsembleSpec((learner(lam),), exploration=EXPLORATION, weights=WEIGHTS)
+           for lam in LAMBDAS}
+    out["AMRLS of HGATDRL (λ = 0.8, 0.5, 0.3)"] = EnsembleSpec(tuple(learner(lam) for lam in LAMBDAS), rule="wmv",
+                                                              exploration=EXPLORATION, weights=WEIGHTS)
+    return out
+
+
+SINGLE, AMRLS = "HGATDRL SARSA(λ=0.8)", "AMRLS of HGATDRL (λ = 0.8, 0.5, 0.3)"
+
+# --------------------------------------------------------------------------- flights
+
+_SEARCHES: dict = {}
+"""GARL results of this process by (seed, run, settings): the conditions of a study share run r's search."""
+
+
+def _search(seed: int, run: int, jobs):
+    key = (seed, run, garl_config(), NOMINAL.tobytes())
+    if key not in _SEARCHES:
+        _SEARCHES[key] = evolve(landscape(jobs), garl_config(), seed=seed, stream=condition_stream(STUDY, "GARL"),
+                                run=run)
+    return _SEARCHES[key]
+
+
+def fly(params, policy, seconds: float | None = None) -> lqr.Rollout:
+    """A flight from the task's start under ``policy(obs) -> action`` (:func:`amrls.envs.altitude_lqr.rollout`,
+    the altitude section's flights: past a failure, which ``failed_at`` dates)."""
+    return lqr.rollout(params, lambda obs: altitude.elevator(params, int(policy(obs))),
+                       FLIGHT_SECONDS if seconds is None else seconds)
+
+
+def garl_controller(genome, scale):
+    """A frozen EBP policy as ``obs -> action`` (the nearest exemplar's, as GARL evaluated it)."""
+    work = np.zeros(max(genome.size // (altitude.OBS_SIZE + 1), 1))
+    genome = np.ascontiguousarray(genome)
+    return lambda obs: policy_action(0, genome, np.ascontiguousarray(obs), scale, altitude.N_ACTIONS, work)
+
+
+def greedy_controller(spec: EnsembleSpec, state, run: int):
+    """Run ``run``'s greedy policy (its learned W, ρ, weights; its own stream for ties) as ``obs -> action``."""
+    return trained_agent(spec, state, run, FEATURES, altitude.N_ACTIONS).greedy_action
+
+
+@dataclass
+class AltitudeHybridRecords(HybridRecords):
+    """:class:`HybridRecords` plus each run's flights (``(runs, n + 1, 6)``: u, w, q, θ, h, δ_e, :func:`fly`,
+    :func:`~amrls.experiments.altitude.flight_array`) and their failure times:
+    the frozen GARL policy's, the cloned table's greedy policy before any TD update, the learned greedy policy's
+    on the nominal model and on the changed A."""
+
+    garl_flights: np.ndarray | None = None
+    garl_failed_at: np.ndarray | None = None
+    cloned_flights: np.ndarray | None = None
+    cloned_failed_at: np.ndarray | None = None
+    flights: np.ndarray | None = None
+    flight_failed_at: np.ndarray | None = None
+    changed_flights: np.ndarray | None = None
+    changed_failed_at: np.ndarray | None = None
+
+    def rollouts(self, which: str = "") -> list[lqr.Rollout]:
+        """The flights ``which`` (``"garl"``, ``"cloned"``, ``""`` learned, ``"changed"``) as rollouts."""
+        flights = getattr(self, f"{which}_flights" if which else "flights")
+        failed = getattr(self, f"{which}_failed_at" if which else "flight_failed_at")
+        t = np.arange(flights.shape[1]) * altitude.TAU
+        return [lqr.Rollout(t, f[:, :altitude.N_STATE], f[:-1, altitude.N_STATE], float(x))
+                for f, x in zip(flights, failed)]
+
+
+def run_hybrid(spec: EnsembleSpec, *, runs: int, seed: int, stream: int, first_run: int, jobs: int | None
+               ) -> AltitudeHybridRecords:
+    """A batch of HGATDRL runs (module docstring), then every run's flights."""
+    land = landscape(jobs)
+    rec = hgatdrl(spec, land, FEATURES, garl_config=garl_config(), runs=runs, max_episodes=EPISODES,
+                  episode_cap=SUCCESS_STEPS, success_steps=0, task=_task(NOMINAL), seed=seed, stream=stream,
+                  first_run=first_run, evolved=lambda r: _search(seed, r, jobs), clone_value=CLONE_VALUE, jobs=jobs,
+                  keep_state=True)
+    scale = land.scale
+    garl = [fly(NOMINAL, garl_controller(rec.garl_genomes[k], scale)) for k in range(runs)]
+    cloned = []
+    for k in range(runs):  # the cloned table again (a few compiled rollouts), flown before any TD update
+        search = _search(seed, first_run + k, jobs)
+        table = clone_policy(land.task, search.best, FEATURES, starts=search.starts, max_steps=GARL_STEPS,
+                             scale=scale, value=CLONE_VALUE).W
+        cloned.append(fly(NOMINAL, greedy_controller(spec, initial_state(spec, table, runs=1,
+                                                                         n_actions=altitude.N_ACTIONS), 0)))
+    nominal = [fly(NOMINAL, greedy_controller(spec, rec.state, k)) for k in range(runs)]
+    changed = [fly(CHANGED, greedy_controller(spec, rec.state, k)) for k in range(runs)]
+    base = {f.name: getattr(rec, f.name) for f in fields(HybridRecords)}
+    base["state"] = None
+
+    def pack(flights):
+        return np.stack([flight_array(f) for f in flights]), np.array([f.failed_at for f in flights])
+
+    (gf, gt), (cf, ct), (nf, nt), (xf, xt) = (pack(garl), pack(cloned), pack(nominal), pack(changed))
+    return AltitudeHybridRecords(**base, garl_flights=gf, garl_failed_at=gt, cloned_flights=cf, cloned_failed_at=ct,
+                                 flights=nf, flight_failed_at=nt, changed_flights=xf, changed_failed_at=xt)
+
+
+STUDIES = {
+    STUDY: Study(STUDY, f"HGATDRL on the 747 altitude task: GARL (EBP, Eq. 4.1) → cloning into Table 5.16's "
+                 f"sections → SARSA(λ) for {EPISODES} episodes, λ = 0.8, 0.5, 0.3 alone and as AMRLS (WMV)",
+                 lambda: {label: partial(run_hybrid, spec) for label, spec in conditions().items()},
+                 default_runs=RUNS),
+}
+
+# --------------------------------------------------------------------------- step responses and summaries
+
+def _learning_records(exp_id: str, label: str, rec: AltitudeHybridRecords) -> list[Record]:
+    success = rec.steps >= SUCCESS_STEPS
+    return [Record(exp_id, label, "garl fitness", "Eq. (4.1) fitness of the frozen GARL policy (mean of its starts)",
+                   *mean_std(rec.garl_fitness), len(rec.run_index)),
+            Record(exp_id, label, "first episode", "the first on-line episode succeeded (5,000 steps)",
+                   *mean_std(success[:, 0].astype(float)), len(rec.run_index)),
+            Record(exp_id, label, "episodes succeeded", f"share of the {EPISODES} on-line episodes that succeeded",
+                   *mean_std(success.mean(axis=1)), len(rec.run_index))]
+
+
+GARL_ROW, CLONED_ROW = "GARL (EBP), frozen", "cloned table, before TD"
+CLASSICAL = ("LQR, 15 angles", "LQI, 15 angles")
+"""The altitude section's classical controllers set beside the learned ones (:func:`classical_flights`)."""
+
+
+def _garl_records(exp_id: str, rec: AltitudeHybridRecords, cloned: bool = False) -> list[Record]:
+    out = step_rows(exp_id, GARL_ROW, rec.rollouts("garl"))
+    if cloned:
+        out += step_rows(exp_id, CLONED_ROW, rec.rollouts("cloned"))
+    return out
+
+
+def _learned_records(exp_id: str, study: dict, labels, changed: bool = False) -> list[Record]:
+    out = []
+    for label in labels:
+        rec = study[label]
+        out += _learning_records(exp_id, label, rec)
+        if changed:
+            out += step_rows(exp_id, label + ", changed A", rec.rollouts("changed"), CHANGED)
+        else:
+            out += step_rows(exp_id, label, rec.rollouts())
+    return out
+
+
+def _classical_records(exp_id: str, params=None) -> list[Record]:
+    params = NOMINAL if params is None else params
+    flights = classical_flights(params)
+    suffix = ", changed A" if params is CHANGED else ""
+    return [r for name in CLASSICAL for r in step_rows(exp_id, name + suffix, [flights[name]], params)]
+
+
+def _summary(kind: str):
+    def summarize(results, exp):
+        study = results[STUDY]
+        if kind == "4.8":
+            rows = _garl_records(exp.id, study[SINGLE])
+        elif kind == "4.10":
+            rows = _garl_records(exp.id, study[SINGLE], cloned=True) + _learned_records(exp.id, study, [SINGLE])
+        elif kind == "5.20":
+            rows = _learned_records(exp.id, study, list(study))
+        else:
+            return _learned_records(exp.id, study, list(study), changed=True) + _classical_records(exp.id, CHANGED)
+        return rows + _classical_records(exp.id)
+    return summarize
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _figures(kind: str):
+    def figures(results, out_dir: Path):
+        study = results[STUDY]
+        records = _summary(kind)(results, Experiment(f"figure-{kind}", "", "", (STUDY,), None))
+        write_step_table(out_dir / "step-response.md", records, None, "goal")
+        params = CHANGED if kind == "5.22" else NOMINAL
+        reference = classical_flights(params)["LQI, 15 angles"]
+        if kind == "4.8":
+            cols = {GARL_ROW: study[SINGLE].rollouts("garl")}
+            title = "Fig. 4.8: the altitude system under the EBP-based GARL controller (from h = +100 ft)"
+        elif kind == "4.10":
+            cols = {GARL_ROW: study[SINGLE].rollouts("garl"), CLONED_ROW: study[SINGLE].rollouts("cloned"),
+                    SINGLE: study[SINGLE].rollouts()}
+            title = "Fig. 4.10: the altitude system under HGATDRL (GARL → cloning → SARSA(λ)), beside its GARL policy"
+        elif kind == "5.20":
+            cols = {label: rec.rollouts() for label, rec in study.items()}
+            title = "Fig. 5.20: AMRLS of three HGATDRL SARSA(λ) learners (λ = 0.8, 0.5, 0.3), and each alone"
+        else:
+            cols = {AMRLS + ", nominal A": study[AMRLS].rollouts(), AMRLS + ", changed A": study[AMRLS].rollouts("changed")}
+            title = "Fig. 5.22: the AMRLS-of-HGATDRL controller on the changed A matrix of §5.5.2"
+        return [altitude_panels(out_dir / f"figure-{kind}.png", cols, title, reference, "LQI, 15 angles")]
+    return figures
+
+
+SETTINGS_NOTE = (
+    f"Task: §5.5.2 (amrls/envs/altitude.py), from h = +100 ft; reward: the listing after Eq. 5.9. GARL: EBP, "
+    f"N_g = {N_EXEMPLARS} exemplars in the limits, N_c = {POPULATION}, {CHILDREN} children a family, "
+    f"{GENERATIONS} generations, fitness Eq. (4.1) with REWARD = {REWARD:g} and h_limit = 300 ft over up to "
+    f"{GARL_STEPS} steps, mean of {GARL_STARTS} start altitudes uniform in ±100 ft. Cloning (§4.3): the frozen "
+    "policy's exemplars and its rollouts from those starts into Table 5.16's 15,552 sections, value 1 for the "
+    f"cloned action (share of the cell's pairs). On-line: SARSA(λ), α = {ALPHA}, γ = {GAMMA}, {TRACES} traces, "
+    f"ε = 0.05·0.95^episode, {EPISODES} episodes from +100 ft (each until failure or 5,000 steps); AMRLS: WMV of "
+    "λ = 0.8, 0.5, 0.3, accumulative weights. Run r of every condition starts from the same GARL policy. Flights: "
+    f"{FLIGHT_SECONDS:g} s from +100 ft, greedy, the task's 40-s deadline lifted; 'holds' = no rule of the task broken."
+)
+
+MEASURED = (
+    "Measured (10 runs, seed 0; the dissertation prints curves, no numbers). GARL (EBP, N_c = 20, 30 generations): "
+    "Eq. (4.1) fitness 2,483 ± 385 (at most ≈ 3,000); 1 of its 10 flights holds (overshoot 25 %, 2 % settling "
+    "21.9 s, steady-state error 2.0 %, ζ = 0.40); 6 more stay inside the limits for 40 s but are not within 10 ft "
+    "at the deadline, 3 break a limit (29–66 s). The cloned table (137–325 of the 15,552 sections get a value) "
+    "flown before any TD update: 1 of 10 holds, 5 break a limit (18–66 s). After 50 on-line SARSA(λ) episodes no "
+    "flight of any condition holds: λ = 0.8, 0.5, 0.3 and AMRLS break a limit in 8, 8, 9 and 9 of 10 flights, "
+    "half of them within 6 s; no on-line episode of λ = 0.8, 0.5 or AMRLS succeeded (λ = 0.3: 1.8 % of "
+    "episodes); episodes last 915, 782, 1,011 and 908 steps on average. Classical, same measurement: LQI on the "
+    "15 angles holds with overshoot 11.8 %, settling 38.9 s, steady-state error 0.7 %, ζ = 0.56; LQR on the 15 "
+    "angles overshoot 10 %, settling 63.9 s, error 4.7 %."
+)
+WHY = (
+    " Not reproduced: 'HGATDRL converges faster and with less overshoot than the GARL controller' (ours holds in 0 "
+    "of 10 flights against GARL's 1) and 'AMRLS of HGATDRL lowers the steady-state error' (no AMRLS flight holds, "
+    "so there is no steady state to measure). Why, as far as we can tell: Table 5.16's sections are coarse beside "
+    "the exemplars, so a cell collects pairs of several actions (the majority is kept) and the cells the policy "
+    "never visited hold Q = 0 for every action, where greedy ties draw a random elevator angle — the cloned "
+    "table's δ_e chatters over the full ±5° (figure-4.10) where the GARL policy's does not; the 50 TD episodes do "
+    "not repair it. A reading we did not implement: §4.3's 'the state of the exemplar is the state of the "
+    "Q-value table' and 'enlarge the table by adding the records' may mean a case-based table whose states are "
+    "the exemplars and recorded states themselves (nearest-exemplar cells), not a fixed grid."
+)
+
+EXPERIMENTS = [
+    Experiment("figure-4.8", "Altitude: the EBP-based GARL controller", "§4.2.2, Figure 4.8", (STUDY,),
+               _summary("4.8"), _figures("4.8"), notes=SETTINGS_NOTE, comparison=MEASURED + WHY),
+    Experiment("figure-4.10", "Altitude: HGATDRL (GARL → experience cloning → SARSA(λ))", "§4.4.2, Figure 4.10",
+               (STUDY,), _summary("4.10"), _figures("4.10"), notes=SETTINGS_NOTE, comparison=MEASURED + WHY),
+    Experiment("figure-5.20", "Altitude: AMRLS of three HGATDRL learners (λ = 0.8, 0.5, 0.3)", "§5.5.2, Figure 5.20",
+               (STUDY,), _summary("5.20"), _figures("5.20"), notes=SETTINGS_NOTE, comparison=MEASURED + WHY),
+    Experiment("figure-5.22", "Altitude: the AMRLS-of-HGATDRL controller on the changed A", "§5.5.2, Figure 5.22",
+               (STUDY,), _summary("5.22"), _figures("5.22"), notes=SETTINGS_NOTE,
+               comparison=MEASURED + " On the changed A no flight of any condition holds either: the more damped "
+               "model (a33 = −4.41) keeps most of them inside the limits (1–3 of 10 break one) but none within 10 ft at "
+               "40 s; the LQR on the 15 angles holds there (overshoot 1 %, error 2 %), the LQI does not." + WHY),
+]
