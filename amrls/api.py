@@ -27,7 +27,7 @@ from typing import Callable
 import gymnasium as gym
 import numpy as np
 
-from amrls.ensemble import AMRLSAgent, EnsembleSpec
+from amrls.ensemble import DEFAULT_RULE, AMRLSAgent, EnsembleSpec
 from amrls.exploration.rules import ExplorationSpec
 from amrls.features.maps import FeatureMap, feature_map_for_space
 from amrls.learners.spec import LearnerSpec
@@ -95,7 +95,7 @@ class AMRLS:
         (:mod:`amrls.curves`); TensorBoard needs ``tensorboardX`` or torch.
     """
 
-    def __init__(self, env, learners=("sarsa_lambda",), rule: str = "wmv", *, weights=None, exploration=None,
+    def __init__(self, env, learners=("sarsa_lambda",), rule: str = DEFAULT_RULE, *, weights=None, exploration=None,
                  features=None, seed: int = 0, max_episode_steps: int = 10_000, csv_log=None, tensorboard_log=None,
                  agent: AMRLSAgent | None = None):
         self.env_id = env if isinstance(env, str) else getattr(getattr(env, "spec", None), "id", None)

@@ -50,6 +50,7 @@ from amrls.utils.memory import require_memory
 from amrls.saved import read_arrays, read_meta, write_saved
 from amrls.utils.rng import make_states, randint, uniform
 from amrls.weights.online import (
+    DEFAULT_WEIGHT_METHOD,
     M_AGREE,
     STAGED,
     WeightSpec,
@@ -62,6 +63,11 @@ from amrls.weights.online import (
     update_weights,
 )
 
+# The default rule and weight method of an ensemble (EnsembleSpec, the command line, amrls.api): chosen from the
+# league's measurements (amrls.experiments.league, docs/ensemble-quality.md). The dissertation's experiments name
+# theirs explicitly.
+DEFAULT_RULE = "wmv"
+DEFAULT_WEIGHTS = DEFAULT_WEIGHT_METHOD
 SAVE_KIND = "amrls-agent"  # the "kind" of a saved agent's json (amrls.saved)
 SAVE_VERSION = 2  # 1: no kind, features in the caller's metadata; 2: kind, features, rng, npz checksum
 # The stream (amrls.utils.rng.make_states) of an agent's greedy tie-breaks outside training, and of
@@ -86,7 +92,7 @@ class EnsembleSpec:
     """
 
     learners: tuple[LearnerSpec, ...]
-    rule: str = "wmv"
+    rule: str = DEFAULT_RULE
     weights: WeightSpec = field(default_factory=WeightSpec)
     exploration: ExplorationSpec = field(default_factory=ExplorationSpec)
 
@@ -164,7 +170,7 @@ class EnsembleSpec:
         weights["stages"] = tuple(weights.get("stages", ()))  # each entry checked by WeightSpec
         return cls(
             learners=learners,
-            rule=data.get("rule", "wmv"),
+            rule=data.get("rule", DEFAULT_RULE),
             weights=_from_fields(WeightSpec, weights, "weights"),
             exploration=_from_fields(ExplorationSpec, data.get("exploration", {}), "exploration"),
         )
@@ -273,8 +279,10 @@ def allocate_state(
     per_run = m * (rows * n_features * (8 + 4) + capacity * (4 + 8))
     require_memory(n_runs * per_run, f"the learners' tables ({n_runs} run(s) × {m} learner(s) × {rows} rows × "
                                      f"{n_features:,} features)")
+    W = np.zeros((n_runs, m, rows, n_features))
+    W[:, compiled.int_params[:, lk.I_FAULT] == lk.FAULT_NAN] = np.nan  # the injected NaN fault (LearnerSpec.fault)
     return AgentState(
-        W=np.zeros((n_runs, m, rows, n_features)),
+        W=W,
         rho=np.zeros((n_runs, m)),
         trace_slot=np.zeros((n_runs, m, capacity), dtype=np.uint32),
         trace_value=np.zeros((n_runs, m, capacity)),
@@ -308,6 +316,22 @@ def run_state(state, r):
 
 
 @kernel(inline='always')
+def learner_values(state, features, counts, i, n_actions, values):
+    """Learner ``i``'s Q(s, ·) and V(s) into ``values[i]``; a learner whose values are NaN or ±inf (diverged, or
+    broken) gets all-equal values: no preference (fault tolerance, §3.2)."""
+    lk.state_values(state.W[i], features[i], counts[i], n_actions + 1, values[i])
+    poisoned = 0.0
+    for a in range(n_actions + 1):
+        poisoned += 0.0 * values[i, a]  # 0 for a finite value, NaN for NaN or ±inf (no overflow)
+    if poisoned != 0.0:
+        # All its outputs are those of equal values (a random vote, uniform probabilities, no ranks,
+        # z-scores 0), so that it cannot poison the aggregated scores, hence the action every other
+        # learner learns from.
+        for a in range(n_actions + 1):
+            values[i, a] = 0.0
+
+
+@kernel(inline='always')
 def ensemble_select(ensemble, state, buffers, now, explore_kind, explore_param, n_actions):
     """Step (1) of §3.2.2 in slice ``now``: every learner's outputs for s, aggregated, explored; returns a.
 
@@ -317,42 +341,54 @@ def ensemble_select(ensemble, state, buffers, now, explore_kind, explore_param, 
     them. ``explore_param`` is ε, the temperature or the semi-uniform
     parameter of ``explore_kind`` (§2.1.6) at this episode. A learner with a
     non-finite value here counts as having no preference (fault tolerance, §3.2).
+    A learner with an injected ``random`` or ``argmin`` fault (:class:`~amrls.learners.LearnerSpec`)
+    reports faulty values to the rule and the weights (its vote is their argmax); its true values are
+    restored before the TD update reads them, so it still learns as a healthy learner would.
     """
     m = ensemble.int_params.shape[0]
     values = buffers.values[now]
     features = buffers.features[now]
     counts = buffers.counts[now]
+    faulty = False
     for i in range(m):
-        lk.state_values(state.W[i], features[i], counts[i], n_actions + 1, values[i])
-        poisoned = 0.0
-        for a in range(n_actions + 1):
-            poisoned += 0.0 * values[i, a]  # 0 for a finite value, NaN for NaN or ±inf (no overflow)
-        if poisoned != 0.0:
-            # A learner whose values are NaN or infinite (diverged, or broken) has no preference: all its
-            # outputs are those of equal values (a random vote, uniform probabilities, no ranks, z-scores 0),
-            # so that it cannot poison the aggregated scores, hence the action every other learner learns from.
+        learner_values(state, features, counts, i, n_actions, values)
+        fault = ensemble.int_params[i, lk.I_FAULT]
+        if fault == lk.FAULT_RANDOM:
+            faulty = True
             for a in range(n_actions + 1):
-                values[i, a] = 0.0
+                values[i, a] = uniform(state.rng)
+        elif fault == lk.FAULT_ARGMIN:
+            faulty = True
+            for a in range(n_actions + 1):
+                values[i, a] = -values[i, a]  # exact: negating again restores it
         buffers.votes[i] = argmax_random(values[i], n_actions, state.rng)
+    action = 0
     if m == 1 and explore_kind == EPSILON_GREEDY and LONE_VOTE_DECIDES[ensemble.rule] and (
             not ensemble.weighted or state.weights[0] > 0.0):
         # A lone voter's decision decides the rule (RuleInfo.lone_vote_decides), so the
         # scores would be one-hot on it and ε-greedy on them makes the same draws as this (the individual-learner
         # columns of every table take this path).
         if explore_param > 0.0 and uniform(state.rng) < explore_param:
-            return randint(state.rng, n_actions)
-        return buffers.votes[0]
-    if NEEDS_PROBABILITIES[ensemble.rule]:
+            action = randint(state.rng, n_actions)
+        else:
+            action = buffers.votes[0]
+    else:
+        if NEEDS_PROBABILITIES[ensemble.rule]:
+            for i in range(m):
+                kind = ensemble.int_params[i, lk.I_POLICY]
+                param = ensemble.float_params[i, lk.P_POLICY_PARAM]
+                action_probabilities(
+                    explore_kind if kind < 0 else kind, explore_param if param < 0 else param,
+                    values[i], n_actions, buffers.probs[i],
+                )
+        aggregate(ensemble.rule, values, buffers.probs, buffers.votes, state.weights if ensemble.weighted else buffers.ones, m, n_actions, state.rng,
+                  buffers.scores, buffers.work)
+        action = sample_action(explore_kind, explore_param, buffers.scores, n_actions, state.rng, buffers.work[0])
+    if faulty:
         for i in range(m):
-            kind = ensemble.int_params[i, lk.I_POLICY]
-            param = ensemble.float_params[i, lk.P_POLICY_PARAM]
-            action_probabilities(
-                explore_kind if kind < 0 else kind, explore_param if param < 0 else param,
-                values[i], n_actions, buffers.probs[i],
-            )
-    aggregate(ensemble.rule, values, buffers.probs, buffers.votes, state.weights if ensemble.weighted else buffers.ones, m, n_actions, state.rng,
-              buffers.scores, buffers.work)
-    return sample_action(explore_kind, explore_param, buffers.scores, n_actions, state.rng, buffers.work[0])
+            if ensemble.int_params[i, lk.I_FAULT] != lk.HEALTHY:
+                learner_values(state, features, counts, i, n_actions, values)
+    return action
 
 
 @kernel(inline='always')

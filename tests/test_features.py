@@ -227,6 +227,34 @@ class TestTiles:
         # obs (1, 0) → u = (2, 0): c_0 = 2 in every tiling, c_1 = 0 → t·9 + 6.
         assert tiles([1.0, 0.0], [0, 0], [1, 1], 4, 2) == [6, 15, 24, 33]
 
+    def test_asymmetric_offsets_by_hand(self):
+        # tiles3's offsets: tiling t shifted by (t·(2j + 1) mod N_t)/N_t in dimension j. [0, 1]², N_p = 2,
+        # N_t = 4 (9 tiles per tiling), obs (0, 0.75) → u = (0, 1.5); offsets (t/4, (3t mod 4)/4):
+        # t = 0: (0, 0)      → (0, 1.5)   → (0, 1) → 1
+        # t = 1: (1/4, 3/4)  → (0.25, 2.25) → (0, 2) → 9 + 2 = 11   (uniform: (0.25, 1.75) → 10)
+        # t = 2: (1/2, 1/2)  → (0.5, 2.0)  → (0, 2) → 18 + 2 = 20   (uniform: the same)
+        # t = 3: (3/4, 1/4)  → (0.75, 1.75) → (0, 1) → 27 + 1 = 28  (uniform: (0.75, 2.25) → 29)
+        fmap = FeatureMap.tiles([0, 0], [1, 1], 2, 4, offsets="asymmetric")
+        uniform = FeatureMap.tiles([0, 0], [1, 1], 2, 4)
+        assert list(fmap.encode([0.0, 0.75])) == [1, 11, 20, 28]
+        assert list(uniform.encode([0.0, 0.75])) == [1, 10, 20, 29]
+        # The compiled dispatcher agrees with the Python path, and the sizes are the uniform map's.
+        ints, floats = fmap.param_arrays()
+        out = np.zeros(4, dtype=np.int64)
+        assert enc.encode(enc.TILES, ints, floats, np.array([0.0, 0.75]), out) == 4 and list(out) == [1, 11, 20, 28]
+        assert fmap.n_features == uniform.n_features and fmap.n_active == uniform.n_active
+
+    def test_uniform_offsets_are_the_default_and_described_as_before(self):
+        default = FeatureMap.tiles([0, 0], [1, 1], 2, 4)
+        assert FeatureMap.tiles([0, 0], [1, 1], 2, 4, offsets="uniform") == default
+        assert "offsets" not in default.to_dict()
+        asym = FeatureMap.tiles([0, 0], [1, 1], 2, 4, offsets="asymmetric")
+        assert FeatureMap.from_dict(asym.to_dict()) == asym
+        with pytest.raises(ValueError, match="unknown tile offsets 'diagonal'"):
+            FeatureMap.tiles([0], [1], 2, 4, offsets="diagonal")
+        with pytest.raises(ValueError, match="offsets are a setting of tiles maps"):
+            FeatureMap("grid", low=(0.0,), high=(1.0,), n_partitions=2, offsets="asymmetric")
+
     def test_offsets(self):
         # [0, 4], N_p = 4 (unit tiles), N_t = 4: tiling t's boundaries sit at k − t/4, so crossing
         # x = k − t/4 changes the tile of tiling t and of no other tiling.

@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from amrls.experiments import cartpole, garl, maze, mountain_car, pitch, pursuit, store
+from amrls.experiments import cartpole, garl, league, maze, mountain_car, pitch, pursuit, store
 from amrls.experiments.base import Experiment, Record, Study, write_outputs
 
 # One module per dissertation section; each exports EXPERIMENTS and STUDIES. A new section is one more entry here.
-SECTIONS = (maze, pursuit, cartpole, mountain_car, pitch, garl)
+SECTIONS = (maze, pursuit, cartpole, mountain_car, pitch, garl, league)
 
 EXPERIMENTS: dict[str, Experiment] = {exp.id: exp for section in SECTIONS for exp in section.EXPERIMENTS}
 STUDIES: dict[str, Study] = {key: study for section in SECTIONS for key, study in section.STUDIES.items()}
@@ -21,8 +21,8 @@ def resolve_ids(ids: list[str]) -> list[str]:
     """Check experiment ids (``all`` means every one); an unknown id is a ``ValueError`` naming the known ones."""
     if not ids:
         raise ValueError("name at least one experiment id (see `amrls list`)")
-    if "all" in ids:
-        return list(EXPERIMENTS)
+    if "all" in ids:  # every table and figure of the dissertation (not the league: `reproduce league`)
+        return [i for i, exp in EXPERIMENTS.items() if exp.in_all]
     unknown = [i for i in ids if i not in EXPERIMENTS]
     if unknown:
         raise ValueError(f"unknown experiment {', '.join(unknown)}; known: {', '.join(EXPERIMENTS)}")

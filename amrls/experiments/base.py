@@ -157,6 +157,10 @@ class Experiment:
     notes: str = ""
     comparison: str = ""
     extra: dict = field(default_factory=dict)
+    # Markdown sections computed from the results (tables that are not one row per record), after the records.
+    details: Callable[[dict[str, dict[str, Any]]], str] | None = None
+    # Whether ``reproduce all`` includes it (the league is not a table of the dissertation, and is long).
+    in_all: bool = True
 
 
 def write_episodes_csv(path: Path, study_results: dict[str, dict[str, Any]]) -> None:
@@ -181,7 +185,7 @@ def format_number(value: float | None) -> str:
 
 
 def write_report(path: Path, experiment: Experiment, records: list[Record], figures: list[Path],
-                 runs: int, seed: int, *, data: list[Path] = ()) -> None:
+                 runs: int, seed: int, *, data: list[Path] = (), details: str = "") -> None:
     """A markdown report: every measured number beside the published one; ``data`` lists the episode files."""
     from amrls import __version__
     from amrls.experiments.store import code_fingerprint
@@ -196,6 +200,8 @@ def write_report(path: Path, experiment: Experiment, records: list[Record], figu
         lines.append(f"| {rec.row} | {rec.column} | {rec.metric} | {format_number(rec.mean)} | "
                      f"{format_number(rec.std)} | {format_number(rec.paper)} | {format_number(rec.paper_std)} | "
                      f"{rec.runs} |")
+    if details:
+        lines += ["", details.rstrip("\n")]
     if experiment.comparison:
         lines += ["", "## Measured against published", "", experiment.comparison]
     for fig in figures:
@@ -243,7 +249,8 @@ def write_outputs(out_dir: Path, experiment: Experiment, study_results: dict[str
             atomic_write(staging / f"{prefix}episodes.csv", partial(write_episode_rows, study=None, results=needed[key]))
             atomic_write(staging / f"{prefix}runs.csv", partial(write_run_rows, results=needed[key]))
             data += [f"{prefix}{name}" for name in TABLES]
-    write_report(staging / "report.md", experiment, records, figures, runs, seed, data=data)
+    write_report(staging / "report.md", experiment, records, figures, runs, seed, data=data,
+                 details=experiment.details(needed) if experiment.details else "")
     _swap_in(staging, out_dir)
     return records, [out_dir / fig.relative_to(staging) for fig in figures]
 

@@ -57,7 +57,8 @@ I_DIM = 0  # number of observation components the map reads
 I_N_PARTITIONS = 1  # N_p (grid, tiles)
 I_N_TILINGS = 2  # N_t (tiles, hashed_tiles); 1 for the one-feature maps
 I_SIZE = 3  # n_states (tabular) or table_size (hashed_tiles, cmac)
-N_INT_PARAMS = 4
+I_OFFSETS = 4  # tiles: 0 uniform offsets (§3.4.9), 1 tiles3's asymmetric offsets
+N_INT_PARAMS = 5
 
 # Barto, Sutton & Anderson's (1983) box boundaries, as in Sutton & Anderson's pole.c, in
 # the units of the state: metres, m/s, radians, rad/s. pole.c writes the angles as truncated
@@ -211,7 +212,7 @@ def uniform_grid(obs, low, high, n_partitions, out):
 
 
 @kernel
-def tile_code(obs, low, high, n_tilings, n_partitions, out):
+def tile_code(obs, low, high, n_tilings, n_partitions, out, asymmetric=0):
     """Tile coding of §3.4.9: ``n_tilings`` grid tilings with uniform offsets, one active tile each.
 
     Construction. Let the tile width of dimension j be ``w_j = (high_j − low_j) / N_p``
@@ -228,6 +229,11 @@ def tile_code(obs, low, high, n_tilings, n_partitions, out):
     so there are ``n = N_t · (N_p + 1)^d`` features, where the dissertation's
     Eq. (3.13) counts ``N_t · N_p^d`` (it leaves the edge tiles uncounted).
     Reads ``obs[:len(low)]``; returns ``n_tilings``, or 0 when a component is NaN.
+
+    ``asymmetric = 1``: Sutton's tiles3 offsets instead, tiling t displaced by
+    ``(t·(2j + 1) mod N_t)/N_t`` of a tile in dimension j (Miller & Glanz's
+    displacement vector (1, 3, 5, …)), so the tilings are not all shifted along the
+    diagonal; the same features and sizes, another partition of the box.
     """
     if out.shape[0] < n_tilings:
         return -1
@@ -243,6 +249,8 @@ def tile_code(obs, low, high, n_tilings, n_partitions, out):
         offset = t / n_tilings
         flat = 0
         for j in range(d):
+            if asymmetric:
+                offset = ((t * (2 * j + 1)) % n_tilings) / n_tilings
             c = int(_grid_coordinate(obs[j], low[j], high[j], n_partitions) + offset)
             if c > n_partitions:
                 c = n_partitions
@@ -391,8 +399,8 @@ def encode(kind, int_params, float_params, obs, out):
     """Encode ``obs`` with the map described by ``(kind, int_params, float_params)``; returns the count.
 
     The arrays come from ``FeatureMap.param_arrays()`` (or, one row per learner,
-    ``compile_feature_maps``). ``int_params``: ``[d, N_p, N_t, size]`` (columns
-    ``I_DIM, I_N_PARTITIONS, I_N_TILINGS, I_SIZE``). ``float_params``: ``low[0..d)``
+    ``compile_feature_maps``). ``int_params``: ``[d, N_p, N_t, size, offsets]`` (columns
+    ``I_DIM, I_N_PARTITIONS, I_N_TILINGS, I_SIZE, I_OFFSETS``). ``float_params``: ``low[0..d)``
     then ``high[0..d)`` for grid, tiles and cmac, ``scale[0..d)`` for hashed tiles,
     unused for tabular and boxes; a longer (padded) row is fine. ``obs`` is a
     float64 array: the state index at ``obs[0]`` for tabular, ``(x, ẋ, θ, θ̇)``
@@ -407,7 +415,8 @@ def encode(kind, int_params, float_params, obs, out):
         return uniform_grid(obs, float_params[:d], float_params[d : 2 * d], int_params[I_N_PARTITIONS], out)
     if kind == TILES:
         return tile_code(
-            obs, float_params[:d], float_params[d : 2 * d], int_params[I_N_TILINGS], int_params[I_N_PARTITIONS], out
+            obs, float_params[:d], float_params[d : 2 * d], int_params[I_N_TILINGS], int_params[I_N_PARTITIONS], out,
+            int_params[I_OFFSETS],
         )
     if kind == HASHED_TILES:
         return hashed_tiles(obs, float_params[:d], int_params[I_N_TILINGS], int_params[I_SIZE], out)

@@ -46,6 +46,8 @@ class FeatureKind:
     aliases: tuple[str, ...] = ()
 
 
+TILE_OFFSETS = {"uniform": 0, "asymmetric": 1}  # FeatureMap.offsets (tiles): the kernel's I_OFFSETS codes
+
 FEATURE_KINDS: dict[str, FeatureKind] = {
     "tabular": FeatureKind(enc.TABULAR, "one-hot: the observation is the state index", ("n_states",),
                            ("n_states",), "n_states from a Discrete space", ("one_hot",)),
@@ -144,6 +146,10 @@ class FeatureMap:
     table_size:
         hashed_tiles, cmac: the size ``m`` of the physical memory the tiles
         are hashed into (≤ 2^31 − 1).
+    offsets:
+        tiles only, optional: ``uniform`` (the default, ``None``: tiling t shifted by
+        t/N_t of a tile in every dimension, §3.4.9) or ``asymmetric`` (Sutton's
+        tiles3: t·(1, 3, 5, …)/N_t, see :func:`~amrls.features.encoders.tile_code`).
 
     Parameters a kind does not use (``FeatureKind.params``) must be left at ``None``.
     """
@@ -156,12 +162,20 @@ class FeatureMap:
     n_tilings: int | None = None
     scale: tuple[float, ...] | None = None
     table_size: int | None = None
+    offsets: str | None = None
 
     def __post_init__(self) -> None:
         kind = resolve_kind(self.kind)
         object.__setattr__(self, "kind", kind)
         params = FEATURE_KINDS[kind].params
-        given = {f.name for f in fields(self) if f.name != "kind" and getattr(self, f.name) is not None}
+        if self.offsets is not None:  # optional, so not one of the kind's (required) params
+            if kind != "tiles":
+                raise ValueError(f"offsets are a setting of tiles maps, not of a {kind} map")
+            if self.offsets not in TILE_OFFSETS:
+                raise ValueError(f"unknown tile offsets {self.offsets!r}; choose one of {', '.join(TILE_OFFSETS)}")
+            if self.offsets == "uniform":
+                object.__setattr__(self, "offsets", None)  # the default, described as before
+        given = {f.name for f in fields(self) if f.name not in ("kind", "offsets") and getattr(self, f.name) is not None}
         extra = given - set(params)
         if extra:
             hint = ""
@@ -250,7 +264,7 @@ class FeatureMap:
         if self.kind == "grid":
             return f"grid(N_p={self.n_partitions})"
         if self.kind == "tiles":
-            return f"tiles(N_t={self.n_tilings}, N_p={self.n_partitions})"
+            return f"tiles(N_t={self.n_tilings}, N_p={self.n_partitions}{', asymmetric' if self.offsets else ''})"
         if self.kind == "cmac":
             return f"cmac(m_n={self.n_tilings}, sections={self.n_partitions}, m={self.table_size})"
         return f"hashed_tiles(N_t={self.n_tilings}, m={self.table_size})"
@@ -259,7 +273,7 @@ class FeatureMap:
     def param_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """``(int_params, float_params)`` for :func:`amrls.features.encoders.encode`.
 
-        ``int_params`` (int64, length ``N_INT_PARAMS = 4``): ``[d, N_p, N_t, size]``
+        ``int_params`` (int64, length ``N_INT_PARAMS = 5``): ``[d, N_p, N_t, size, offsets]``
         with ``d = dim``, ``N_p = n_partitions`` (0 when unused), ``N_t = n_active``
         and ``size = n_states`` (tabular) or ``table_size`` (hashed_tiles, cmac), else 0.
         ``float_params`` (float64): ``low + high`` (length 2d) for grid, tiles and cmac,
@@ -270,6 +284,7 @@ class FeatureMap:
         ints[enc.I_N_PARTITIONS] = self.n_partitions or 0
         ints[enc.I_N_TILINGS] = self.n_active
         ints[enc.I_SIZE] = self.n_states or self.table_size or 0  # a kind takes at most one of them
+        ints[enc.I_OFFSETS] = TILE_OFFSETS[self.offsets or "uniform"]
         if self.low is not None:
             floats = np.array(self.low + self.high, dtype=np.float64)
         elif self.scale is not None:
@@ -320,7 +335,8 @@ class FeatureMap:
             count = enc.uniform_grid(x, low, high, self.n_partitions, out)
         elif self.kind == "tiles":
             low, high = np.array(self.low), np.array(self.high)
-            count = enc.tile_code(x, low, high, self.n_tilings, self.n_partitions, out)
+            count = enc.tile_code(x, low, high, self.n_tilings, self.n_partitions, out,
+                                  TILE_OFFSETS[self.offsets or "uniform"])
         elif self.kind == "cmac":
             low, high = np.array(self.low), np.array(self.high)
             count = enc.cmac(x, low, high, self.n_tilings, self.n_partitions, self.table_size, out)
@@ -369,8 +385,8 @@ class FeatureMap:
         return cls("grid", low=low, high=high, n_partitions=n_partitions)
 
     @classmethod
-    def tiles(cls, low, high, n_partitions: int, n_tilings: int) -> "FeatureMap":
-        return cls("tiles", low=low, high=high, n_partitions=n_partitions, n_tilings=n_tilings)
+    def tiles(cls, low, high, n_partitions: int, n_tilings: int, offsets: str | None = None) -> "FeatureMap":
+        return cls("tiles", low=low, high=high, n_partitions=n_partitions, n_tilings=n_tilings, offsets=offsets)
 
     @classmethod
     def hashed_tiles(cls, scale, n_tilings: int, table_size: int) -> "FeatureMap":

@@ -51,9 +51,13 @@ REPLACING = 1
 # λ_v) is read only by BARTO_AC.
 P_ALPHA, P_BETA, P_GAMMA, P_LAMBDA, P_CUTOFF, P_POLICY_PARAM, P_LAMBDA_CRITIC = range(7)
 N_FLOAT_PARAMS = 7
-# Columns of the integer parameter row of one learner.
-I_ALGORITHM, I_TRACE, I_POLICY = range(3)
-N_INT_PARAMS = 3
+# Columns of the integer parameter row of one learner. I_FAULT: an injected fault (LearnerSpec.fault),
+# for measuring the fault tolerance the dissertation claims (§3.2; amrls.ensemble.ensemble_select).
+I_ALGORITHM, I_TRACE, I_POLICY, I_FAULT = range(4)
+N_INT_PARAMS = 4
+# Fault codes (I_FAULT). FROZEN and NAN need no kernel branch: a frozen learner has α = β = 0 (its TD
+# error is still measured), a NaN learner starts with NaN weights (amrls.ensemble.allocate_state).
+HEALTHY, FAULT_RANDOM, FAULT_ARGMIN, FAULT_FROZEN, FAULT_NAN = range(5)
 
 # BARTO_AC: the actor weight w of a feature lives in row BARTO_ACTOR_ROW (push
 # right); the ASE needs exactly BARTO_N_ACTIONS actions. pole.c clips only the

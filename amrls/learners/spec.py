@@ -21,6 +21,9 @@ from amrls.learners import kernels as k
 from amrls.exploration.rules import EXPLORATION_KINDS, EXPLORATION_RULES
 
 TRACES = {"accumulating": k.ACCUMULATING, "replacing": k.REPLACING}  # Eqs. (2.3) and (2.4)
+# Injected faults (LearnerSpec.fault), to measure the fault tolerance the dissertation claims (§3.2).
+FAULTS = {"none": k.HEALTHY, "random": k.FAULT_RANDOM, "argmin": k.FAULT_ARGMIN, "frozen": k.FAULT_FROZEN,
+          "nan": k.FAULT_NAN}
 _TRACE_VERBS = {"accumulating": "accumulates", "replacing": "replaces"}
 USE_AGENT_POLICY = -1
 
@@ -153,6 +156,15 @@ class LearnerSpec:
     lam_critic:
         ``barto_ac`` only: the critic's trace decay λ_v (Barto et al.: 0.8);
         ``None`` means the same as ``lam``.
+    fault:
+        An injected fault, for measuring fault tolerance (§3.2, "the failure of
+        one algorithm does not crash the whole system"): ``none`` (default);
+        ``random``: the values it reports to the ensemble are drawn afresh,
+        uniform on [0, 1), at every step (a random voter); ``argmin``: it reports
+        its values negated, so it recommends its worst action with its own
+        confidence (it still learns from its true values); ``frozen``: it never
+        learns (α = β = 0; its values stay 0, no preference, and its TD error
+        is still measured); ``nan``: its weights are NaN from the start.
 
     ``barto_ac`` is Barto, Sutton & Anderson's (1983) ASE/ACE as in ``pole.c``
     (see ``amrls.learners.kernels.barto_ac_update``): it needs exactly two
@@ -173,9 +185,12 @@ class LearnerSpec:
     policy_param: float | None = None
     trace_cutoff: float = 1e-4
     lam_critic: float | None = None
+    fault: str = "none"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "algorithm", resolve_algorithm(self.algorithm))
+        if self.fault not in FAULTS:
+            raise ValueError(f"unknown learner fault {self.fault!r}; choose one of {', '.join(FAULTS)}")
         info = ALGORITHMS[self.algorithm]
         checks = [("alpha", 0, info.alpha_max), ("gamma", 0, 1), ("lam", 0, 1), ("beta", 0, 1)]
         if self.lam_critic is not None:
@@ -224,8 +239,10 @@ class LearnerSpec:
             param = default_param if param is None else param
         ints[k.I_POLICY] = USE_AGENT_POLICY if policy is None else EXPLORATION_KINDS[policy]
         floats[k.P_POLICY_PARAM] = USE_AGENT_POLICY if param is None else param
-        floats[k.P_ALPHA] = self.alpha
-        floats[k.P_BETA] = self.beta
+        ints[k.I_FAULT] = FAULTS[self.fault]
+        frozen = self.fault == "frozen"  # no step: the values stay where they started
+        floats[k.P_ALPHA] = 0.0 if frozen else self.alpha
+        floats[k.P_BETA] = 0.0 if frozen else self.beta
         floats[k.P_GAMMA] = self.gamma
         floats[k.P_LAMBDA] = self.lam
         floats[k.P_CUTOFF] = self.trace_cutoff
@@ -236,4 +253,6 @@ class LearnerSpec:
         data = asdict(self)
         if data["lam_critic"] is None:
             del data["lam_critic"]  # the learners without a separate critic λ keep their old description
+        if data["fault"] == "none":
+            del data["fault"]  # likewise a healthy learner
         return data

@@ -75,6 +75,8 @@ class WeightMethodInfo:
     lone_weight_never_falls: bool
 
 
+DEFAULT_WEIGHT_METHOD = "accumulative"  # chosen from the league (amrls.ensemble.DEFAULT_RULE says where)
+
 WEIGHT_METHODS: dict[str, WeightMethodInfo] = {
     "fixed": WeightMethodInfo(FIXED, "the initial weights, never changed (all 1: the unweighted rules)", ("initial",),
                              True),
@@ -343,7 +345,7 @@ class WeightSpec:
         change, while the learners' do.
     """
 
-    method: str = "accumulative"
+    method: str = DEFAULT_WEIGHT_METHOD
     delta: float = 0.1
     eta: float = 0.1
     baseline_rate: float = 0.1

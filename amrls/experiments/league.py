@@ -1,0 +1,464 @@
+"""The league: every aggregation rule × weight method on each chapter-5 setting, against its members.
+
+The dissertation's claim (§3.2, §5.5) is that AMRLS does at least as well as
+the learners it aggregates, without being told which one is best. The league
+measures it on each ensemble of Chapter 5 (Tables 5.1, 5.3, 5.5, 5.6, 5.8,
+5.9, 5.11–5.13 and Figure 5.13): the members alone and their AMRLS under each
+(rule, weight method) pair, every condition with the section module's own
+learners, exploration, task settings and compiled runner (the conditions are
+built from those modules' specs; nothing here runs a step), and reports per
+cell the ratio of AMRLS's metric to its best and to its worst member's.
+Every metric is lower-is-better: mean steps per episode (maze, mountain car),
+mean steps per capture (pursuit), episodes to success (cart-pole, 1,000 when
+the run fails).
+
+The grid. The weighted rules of §3.4.1 and Wiering & van Hasselt's (WMV, WBC,
+WAP, WMP, WQV, and the added WNQV, WBM, WBA; an unweighted rule is its weighted
+form with ``fixed`` equal weights, so MV, BC, ... are the ``fixed`` column)
+× the weight methods (``fixed``, the dissertation's ``accumulative``,
+``hill_climber`` and ``performance`` of §3.4.2, and the added
+``reward_credit``, ``hedge``, ``ucb``). The full grid runs on the maze and
+mountain-car settings; on the pursuit and cart-pole settings, whose runs are
+10–100 times longer, the *core* grid (:data:`CORE_RULES` × :data:`CORE_METHODS`)
+keeps the league inside its time budget. A rule that needs homogeneous
+learners (WQV) is left out where the members are of different algorithms
+(Tables 5.3, 5.9). The ranking of pairs uses the core grid, measured
+everywhere.
+
+AMRLS against searching (:func:`equal_budget`): a user who does not know the
+best member could instead run each of the m candidates on 1/m of the
+environment steps and keep the best. At equal steps, per run r: the budget
+B is what AMRLS used in the first half of its episodes; AMRLS is scored on the
+next tenth of its episodes (it keeps learning); each candidate gets B/m of its
+own steps, is judged on its last tenth-of-a-run window inside that budget, and
+the one judged best is scored, like AMRLS, on its episodes right after the
+budget (so the choice's luck is not counted as its quality). On the
+cart-pole (success tasks) the score is whether a balancing policy was found
+within B steps (AMRLS) or within B/m steps by any candidate (search), at fixed
+budgets :data:`BALANCE_BUDGETS`.
+
+Fault tolerance (:func:`fault_conditions`): on :data:`FAULT_SETTINGS`, the
+ensemble with one member (:data:`FAULTY_MEMBER`) made faulty
+(:class:`~amrls.learners.LearnerSpec` ``fault``: random, argmin, frozen, nan),
+under the core grid; the table gives the faulty ensemble's metric over the
+healthy one's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from amrls.aggregation import RULES
+from amrls.ensemble import EnsembleSpec
+from amrls.experiments import cartpole, maze, mountain_car as mc, pursuit
+from amrls.experiments.base import Experiment, Record, RunBatch, Study, format_number
+from amrls.exploration import ExplorationSpec
+from amrls.learners import LearnerSpec
+from amrls.weights import WeightSpec
+
+RULE_NAMES = ("wmv", "wbc", "wap", "wmp", "wqv", "wnqv", "wbm", "wba")
+METHODS = ("fixed", "accumulative", "hill_climber", "performance", "reward_credit", "hedge", "ucb")
+CORE_RULES = ("wmv", "wbc", "wmp", "wqv", "wnqv")
+CORE_METHODS = ("fixed", "accumulative", "hedge", "ucb")
+OLD_DEFAULT = ("wmv", "accumulative")
+FAULTS = ("random", "argmin", "frozen", "nan")
+FAULTY_MEMBER = 1  # the middle member of each three-learner ensemble (λ = 0.5 on the maze and Fig. 5.13)
+BALANCE_BUDGETS = (1_000_000, 3_000_000)
+DEFAULT_RUNS = 20
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One chapter-5 ensemble: its members, how a condition of it runs, and its lower-is-better metric.
+
+    ``run(spec, members)`` is the section module's batch of ``spec`` whose learners are the members at
+    indices ``members`` (their own feature maps or cooperation modes); ``values(records)`` each run's metric.
+    ``dissertation`` is the (rule, weight method) of the dissertation's table; ``paper`` its published
+    (AMRLS, best member) numbers on the table's own metric, ``paper_metric`` that metric.
+    """
+
+    id: str
+    title: str
+    metric: str
+    learners: tuple[LearnerSpec, ...]
+    labels: tuple[str, ...]
+    exploration: ExplorationSpec
+    run: Callable[[EnsembleSpec, tuple[int, ...]], RunBatch]
+    values: Callable[[object], np.ndarray]
+    balance: bool
+    dissertation: tuple[str, str]
+    paper: tuple[float, float]
+    paper_metric: str
+    full_grid: bool
+
+    def ensemble(self, rule: str, method: str, fault: str | None = None) -> EnsembleSpec:
+        learners = list(self.learners)
+        if fault is not None:
+            learners[FAULTY_MEMBER] = dataclasses.replace(learners[FAULTY_MEMBER], fault=fault)
+        return EnsembleSpec(tuple(learners), rule=rule, weights=WeightSpec(method), exploration=self.exploration)
+
+    def member(self, k: int) -> EnsembleSpec:
+        return EnsembleSpec((self.learners[k],), rule="wmv", exploration=self.exploration)
+
+    def pairs(self) -> list[tuple[str, str]]:
+        """The (rule, weights) pairs of this setting's grid that its learners allow."""
+        rules, methods = (RULE_NAMES, METHODS) if self.full_grid else (CORE_RULES, CORE_METHODS)
+        mixed = len({spec.algorithm for spec in self.learners}) > 1
+        return [(rule, method) for rule in rules for method in methods
+                if not (mixed and RULES[rule].needs_homogeneous_learners)]
+
+
+def _only(conditions: dict) -> RunBatch:
+    """The one batch of a section module's ``{label: batch}`` helper called with one condition."""
+    (batch,) = conditions.values()
+    return batch
+
+
+def _steps_window(lo: int, hi: int | None = None):
+    """Each run's mean steps per episode over episodes ``lo..hi`` (from 1; ``hi=None``: to the end)."""
+    return lambda rec: rec.steps[:, lo - 1:hi].mean(axis=1)
+
+
+def _episodes(rec) -> np.ndarray:
+    return rec.episodes.astype(float)
+
+
+def _maze(id_, title, learners, labels, episodes, dissertation, paper, paper_metric) -> Setting:
+    return Setting(id_, title, f"mean steps per episode, episodes 1-{episodes}", tuple(learners), labels,
+                   maze.EXPLORATION, lambda spec, members: _only(maze._on_maze({"": spec}, episodes=episodes)),
+                   _steps_window(1), False, dissertation, paper, paper_metric, True)
+
+
+def _pursuit(id_, title, learners, labels, cooperation, paper) -> Setting:
+    def run(spec, members):
+        modes = tuple(cooperation[k] for k in members)
+        return _only(pursuit._in_pursuit({"": (spec, modes[0] if len(modes) == 1 else modes)}))
+    return Setting(id_, title, f"mean steps per capture, episodes 1-{pursuit.EPISODES}", tuple(learners), labels,
+                   pursuit.EXPLORATION, run, _steps_window(1), False, ("wmv", "fixed"), paper,
+                   "MV, steps per capture", False)
+
+
+def _cartpole(id_, title, learners, labels, dissertation, paper) -> Setting:
+    return Setting(id_, title, "episodes to success (1,000: the run failed)", tuple(learners), labels,
+                   cartpole.EXPLORATION, lambda spec, members: _only(cartpole._on_cartpole({"": spec})), _episodes,
+                   True, dissertation, paper, "episodes", False)
+
+
+def _mountain_car(id_, title, learners, labels, maps, dissertation, paper) -> Setting:
+    def run(spec, members):
+        chosen = tuple(maps[k] for k in members)
+        return _only(mc._on_mountain_car({"": (spec, chosen[0] if len(chosen) == 1 else chosen)}))
+    return Setting(id_, title, "mean steps per episode, episodes 1-20", tuple(learners), labels, mc.EXPLORATION, run,
+                   _steps_window(1, 20), False, dissertation, paper, "steps, episodes 1-20", True)
+
+
+def _settings() -> dict[str, Setting]:
+    out = []
+    out.append(_maze("table-5.1", "maze, SARSA(λ = 0.01, 0.5, 0.8)", [maze.sarsa(lam) for lam in maze.LAMBDAS],
+                     tuple(f"λ={lam:g}" for lam in maze.LAMBDAS), 100, ("wbc", "accumulative"), (21.9, 25.9),
+                     "WBC, steps after convergence"))
+    algorithms = {label: spec.learners[0] for label, spec in maze.algorithm_conditions().items() if label != "AMRLS"}
+    out.append(_maze("table-5.3", "maze, AC(λ), Q(λ), SARSA(λ) at λ = 0.5", algorithms.values(), tuple(algorithms),
+                     300, ("wmv", "accumulative"), (29.4, 39.6), "WMV, steps over the whole period"))
+    out.append(_pursuit("table-5.5", "pursuit, Q(λ = 0.1, 0.5, 0.8) sharing policies",
+                        [pursuit.q_lambda(lam) for lam in pursuit.LAMBDAS],
+                        tuple(f"λ={lam:g}" for lam in pursuit.LAMBDAS), ("policy",) * 3, (23.02, 23.52)))
+    out.append(_pursuit("table-5.6", "pursuit, Q(λ = 0.5) under three cooperation strategies",
+                        [pursuit.q_lambda()] * 3, tuple(pursuit.STRATEGIES), tuple(pursuit.STRATEGIES.values()),
+                        (23.69, 23.29)))
+    for family, algorithm in cartpole.FAMILIES.items():
+        paper = {"SARSA(λ)": (408, 420), "Q(λ)": (409, 456)}[family]
+        out.append(_cartpole(f"table-5.8 {family}", f"cart-pole, {family} with λ = 0.1, 0.5, 0.8",
+                             [cartpole.learner(algorithm, lam) for lam in cartpole.LAMBDAS],
+                             tuple(f"λ={lam:g}" for lam in cartpole.LAMBDAS), ("wbc", "accumulative"), paper))
+    algos = (("AC(λ)", "barto_ac"), ("Q(λ)", "q_lambda"), ("SARSA(λ)", "sarsa_lambda"))
+    out.append(_cartpole("table-5.9", "cart-pole, AC(λ) (ASE/ACE), Q(λ), SARSA(λ) at λ = 0.7",
+                         [cartpole.learner(a, cartpole.ALGORITHM_LAMBDA) for _, a in algos],
+                         tuple(label for label, _ in algos), ("wmv", "accumulative"), (237, 159)))
+    maps = tuple(mc.tiles(nt, np_) for nt, np_ in mc.TILINGS)
+    papers = {0.01: (539, 211), 0.05: (299, 244), 0.15: (413, 302)}
+    for alpha in mc.FEATURIZATION_ALPHAS:
+        out.append(_mountain_car(mc.TABLE_IDS[alpha], f"mountain car, tilings (10, 9), (10, 5), (5, 9), α = {alpha:g}",
+                                 [mc.sarsa(mc.FEATURIZATION_LAMBDA, alpha)] * 3,
+                                 tuple(f"({nt}, {np_})" for nt, np_ in mc.TILINGS), maps, ("wmv", "accumulative"),
+                                 papers[alpha]))
+    out.append(_mountain_car("figure-5.13", "mountain car, SARSA(λ = 0.3, 0.5, 0.8) at α = 0.01",
+                             [mc.sarsa(lam, mc.ENSEMBLE_ALPHA) for lam in mc.ENSEMBLE_LAMBDAS],
+                             tuple(f"λ={lam:g}" for lam in mc.ENSEMBLE_LAMBDAS), (mc.tiles(),) * 3,
+                             ("wbc", "accumulative"), (343.8, 508.5)))
+    return {s.id: s for s in out}
+
+
+SETTINGS = _settings()
+FAULT_SETTINGS = ("table-5.1", "figure-5.13")
+
+
+def pair_label(rule: str, method: str) -> str:
+    return f"{rule.upper()} + {method}"
+
+
+def member_label(setting: Setting, k: int) -> str:
+    return f"member {setting.labels[k]}"
+
+
+def league_conditions(setting: Setting) -> dict[str, RunBatch]:
+    """The members alone, then AMRLS under each (rule, weights) pair of the setting's grid."""
+    out = {member_label(setting, k): setting.run(setting.member(k), (k,)) for k in range(len(setting.learners))}
+    members = tuple(range(len(setting.learners)))
+    for rule, method in setting.pairs():
+        out[pair_label(rule, method)] = setting.run(setting.ensemble(rule, method), members)
+    return out
+
+
+def fault_conditions(setting: Setting) -> dict[str, RunBatch]:
+    """AMRLS under the core grid with member :data:`FAULTY_MEMBER` faulty, each fault (the healthy ensembles are
+    the league study's)."""
+    members = tuple(range(len(setting.learners)))
+    pairs = [(r, m) for r, m in setting.pairs() if r in CORE_RULES and m in CORE_METHODS]
+    return {f"{pair_label(rule, method)} {fault}": setting.run(setting.ensemble(rule, method, fault), members)
+            for fault in FAULTS for rule, method in pairs}
+
+
+def _study_key(setting_id: str, kind: str = "league") -> str:
+    return f"{kind}-{setting_id.replace(' ', '-').replace('(', '').replace(')', '').replace('λ', 'lambda')}"
+
+
+STUDIES = {}
+for _setting in SETTINGS.values():
+    STUDIES[_study_key(_setting.id)] = Study(_study_key(_setting.id), f"league: {_setting.title}",
+                                             lambda s=_setting: league_conditions(s), default_runs=DEFAULT_RUNS)
+for _id in FAULT_SETTINGS:
+    STUDIES[_study_key(_id, "faults")] = Study(_study_key(_id, "faults"), f"faults: {SETTINGS[_id].title}",
+                                               lambda s=SETTINGS[_id]: fault_conditions(s), default_runs=DEFAULT_RUNS)
+
+# --------------------------------------------------------------------------- measurements
+
+
+def cell_ratios(setting: Setting, study: dict) -> dict[str, tuple[float, float, float, float]]:
+    """``{pair label: (mean, AMRLS / best, AMRLS / worst, spread)}``; the spread is the standard deviation over runs
+    of AMRLS's metric divided by the best member's mean."""
+    members = [float(setting.values(study[member_label(setting, k)]).mean()) for k in range(len(setting.learners))]
+    best, worst = min(members), max(members)
+    out = {}
+    for rule, method in setting.pairs():
+        values = setting.values(study[pair_label(rule, method)])
+        out[pair_label(rule, method)] = (float(values.mean()), values.mean() / best, values.mean() / worst,
+                                         values.std() / best)
+    return out
+
+
+def member_means(setting: Setting, study: dict) -> list[float]:
+    return [float(setting.values(study[member_label(setting, k)]).mean()) for k in range(len(setting.learners))]
+
+
+def present(results: dict) -> list[Setting]:
+    """The settings whose league study is in ``results`` (all of them in ``reproduce league``; a test runs a few)."""
+    return [setting for setting in SETTINGS.values() if _study_key(setting.id) in results]
+
+
+def ranking(results: dict) -> list[tuple[str, float, float, int]]:
+    """``(pair, geometric mean of AMRLS / best over the settings, worst ratio, settings within 5 %)`` for every pair
+    measured on every setting, best first (by the geometric mean)."""
+    ratios: dict[str, list[float]] = {}
+    for setting in present(results):
+        for pair, (_, to_best, _, _) in cell_ratios(setting, results[_study_key(setting.id)]).items():
+            ratios.setdefault(pair, []).append(to_best)
+    n = len(present(results))
+    rows = [(pair, math.exp(np.mean(np.log(r))), max(r), sum(x <= 1.05 for x in r))
+            for pair, r in ratios.items() if len(r) == n]
+    return sorted(rows, key=lambda row: row[1])
+
+
+def _window_after(steps: np.ndarray, start: int, width: int) -> float:
+    """Mean of ``steps[start:start + width]`` (clipped to what was run; NaN if nothing is left)."""
+    part = steps[start:start + width]
+    return float(part.mean()) if len(part) else math.nan
+
+
+def equal_budget(setting: Setting, study: dict, pair: str) -> tuple[float, float] | tuple[list, list]:
+    """AMRLS of ``pair`` against "run each of the m members on B/m steps, keep the best" (module docstring).
+
+    Episodic settings: ``(AMRLS's mean score, search's mean score)`` (steps per episode or capture after the
+    budget, lower is better). Cart-pole: the shares of runs (%) that found a balancing policy within each budget
+    of :data:`BALANCE_BUDGETS`, ``([AMRLS...], [search...])``.
+    """
+    m = len(setting.learners)
+    amrls = study[pair]
+    members = [study[member_label(setting, k)] for k in range(m)]
+    if setting.balance:
+        found_a, found_s = [], []
+        for budget in BALANCE_BUDGETS:
+            found_a.append(100 * float(np.mean(amrls.success & (amrls.total_steps <= budget))))
+            any_member = np.zeros(len(amrls.success), dtype=bool)
+            for rec in members:
+                any_member |= rec.success & (rec.total_steps <= budget / m)
+            found_s.append(100 * float(any_member.mean()))
+        return found_a, found_s
+    episodes = amrls.steps.shape[1]
+    half, width = episodes // 2, max(1, episodes // 10)
+    scores_a, scores_s = [], []
+    for r in range(len(amrls.run_index)):
+        budget = amrls.steps[r, :half].sum()
+        scores_a.append(_window_after(amrls.steps[r], half, width))
+        judged, after = [], []
+        for rec in members:
+            done = int(np.searchsorted(np.cumsum(rec.steps[r]), budget / m, side="right"))
+            judged.append(rec.steps[r, max(0, done - width):done].mean() if done else math.inf)
+            after.append(_window_after(rec.steps[r], done, width))
+        scores_s.append(after[int(np.argmin(judged))])
+    return float(np.nanmean(scores_a)), float(np.nanmean(scores_s))
+
+
+def fault_losses(setting: Setting, league: dict, faults: dict) -> dict[str, dict[str, float]]:
+    """``{pair: {fault: faulty metric / healthy metric}}`` (1.00: no loss)."""
+    out = {}
+    for label in faults:
+        pair, fault = label.rsplit(" ", 1)
+        healthy = setting.values(league[pair]).mean()
+        out.setdefault(pair, {})[fault] = float(setting.values(faults[label]).mean() / healthy)
+    return out
+
+
+# --------------------------------------------------------------------------- the report
+
+
+def _summarize(results, exp):
+    out = []
+    for setting in present(results):
+        study = results[_study_key(setting.id)]
+        runs = len(study[member_label(setting, 0)].run_index)
+        for k, mean in enumerate(member_means(setting, study)):
+            values = setting.values(study[member_label(setting, k)])
+            out.append(Record(exp.id, setting.id, member_label(setting, k), setting.metric, mean, float(values.std()),
+                              runs))
+        for pair, (mean, to_best, to_worst, spread) in cell_ratios(setting, study).items():
+            out.append(Record(exp.id, setting.id, pair, "AMRLS / best member", float(to_best), float(spread), runs))
+            out.append(Record(exp.id, setting.id, pair, "AMRLS / worst member", float(to_worst),
+                              float(spread * min(member_means(setting, study)) / max(member_means(setting, study))),
+                              runs))
+    return out
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
+
+
+def _details(results) -> str:
+    lines = ["## The league: AMRLS / best member (AMRLS / worst member) per setting", "",
+             "Each cell: AMRLS's metric over its best member's (over its worst member's in brackets), ± the standard "
+             "deviation over runs of AMRLS's metric divided by the best member's mean. Below 1.00: better than the "
+             "best member. '·': not in this setting's grid (module docstring).", ""]
+    for setting in present(results):
+        study = results[_study_key(setting.id)]
+        cells = cell_ratios(setting, study)
+        members = ", ".join(f"{label} {format_number(mean)}"
+                            for label, mean in zip(setting.labels, member_means(setting, study)))
+        lines += [f"### {setting.id}: {setting.title}", "", f"{setting.metric}. Members alone: {members}. "
+                  f"Dissertation's pair: {pair_label(*setting.dissertation)}.", ""]
+        rows = []
+        for rule in RULE_NAMES:
+            row = [rule.upper()]
+            for method in METHODS:
+                cell = cells.get(pair_label(rule, method))
+                row.append("·" if cell is None else f"{cell[1]:.2f} ({cell[2]:.2f}) ±{cell[3]:.2f}")
+            if any(c != "·" for c in row[1:]):
+                rows.append(row)
+        lines += _table(["rule"] + list(METHODS), rows) + [""]
+    lines += ["## Ranking of (rule, weights) pairs across settings", "",
+              f"Pairs measured on all {len(present(results))} settings (the core grid), by the geometric mean of AMRLS / best "
+              "member; the worst setting's ratio and the number of settings within 5 % of the best member beside it.",
+              ""]
+    rows = [[str(i + 1), pair, f"{g:.3f}", f"{w:.2f}", f"{n} / {len(present(results))}"]
+            for i, (pair, g, w, n) in enumerate(ranking(results))]
+    lines += _table(["rank", "pair", "geometric mean", "worst", "within 5 %"], rows) + [""]
+    lines += _budget_section(results) + _fault_section(results) + _closing_section(results)
+    return "\n".join(lines)
+
+
+def _reported_pairs(setting: Setting) -> dict[str, str]:
+    from amrls.ensemble import DEFAULT_RULE, DEFAULT_WEIGHTS
+    return {"dissertation's": pair_label(*setting.dissertation), "old default": pair_label(*OLD_DEFAULT),
+            "new default": pair_label(DEFAULT_RULE, DEFAULT_WEIGHTS)}
+
+
+def _budget_section(results) -> list[str]:
+    lines = ["## AMRLS against searching, at equal environment steps", "",
+             "Episodic settings: the budget B is what AMRLS used in the first half of its episodes; AMRLS is scored "
+             "on the next tenth of its episodes, the search (each member on B/m of its own steps, the one with the "
+             "best last tenth-of-a-run window kept) on the kept member's episodes right after its budget; lower is "
+             "better. Cart-pole: % of runs that found a balancing policy within "
+             + " / ".join(f"{b:,}" for b in BALANCE_BUDGETS) + " steps (AMRLS) or within that budget / m (search: any "
+             "member); higher is better.", ""]
+    rows = []
+    for setting in present(results):
+        study = results[_study_key(setting.id)]
+        for who, pair in _reported_pairs(setting).items():
+            if pair not in study:
+                continue
+            a, s = equal_budget(setting, study, pair)
+            if setting.balance:
+                rows.append([setting.id, f"{pair} ({who})", " / ".join(f"{x:.0f} %" for x in a),
+                             " / ".join(f"{x:.0f} %" for x in s), "—"])
+            else:
+                rows.append([setting.id, f"{pair} ({who})", format_number(a), format_number(s), f"{a / s:.2f}"])
+    return lines + _table(["setting", "AMRLS", "AMRLS score", "search score", "AMRLS / search"], rows) + [""]
+
+
+def _fault_section(results) -> list[str]:
+    lines = ["## Fault tolerance", "",
+             f"One member ({', '.join(f'{SETTINGS[i].labels[FAULTY_MEMBER]} in {i}' for i in FAULT_SETTINGS)}) "
+             "faulty (`LearnerSpec(fault=...)`): `random` reports uniform random values at every step, `argmin` its "
+             "values negated (it recommends its worst action, and still learns), `frozen` never learns, `nan` has "
+             "NaN weights. Cells: the faulty ensemble's metric over the healthy one's (1.00: no loss).", ""]
+    for setting_id in FAULT_SETTINGS:
+        setting = SETTINGS[setting_id]
+        key = _study_key(setting_id, "faults")
+        if key not in results or _study_key(setting_id) not in results:
+            continue
+        losses = fault_losses(setting, results[_study_key(setting_id)], results[key])
+        lines += [f"### {setting_id}: {setting.title}", ""]
+        lines += _table(["pair"] + list(FAULTS), [[pair] + [f"{losses[pair][f]:.2f}" for f in FAULTS]
+                                                  for pair in losses]) + [""]
+    return lines
+
+
+def closing_rows(results) -> list[list[str]]:
+    """Per setting: the best member, the dissertation's published AMRLS / best member, and ours under the
+    dissertation's pair, the old default and the new default (AMRLS / best member)."""
+    rows = []
+    for setting in present(results):
+        study = results[_study_key(setting.id)]
+        means = member_means(setting, study)
+        best = int(np.argmin(means))
+        cells = cell_ratios(setting, study)
+        pairs = _reported_pairs(setting)
+        row = [setting.id, f"{setting.labels[best]}: {format_number(means[best])}",
+               f"{setting.paper[0] / setting.paper[1]:.2f} ({setting.paper_metric})"]
+        for who in ("dissertation's", "old default", "new default"):
+            cell = cells.get(pairs[who])
+            row.append("—" if cell is None else f"{cell[1]:.2f}")
+        rows.append(row)
+    return rows
+
+
+def _closing_section(results) -> list[str]:
+    return (["## Closing note: AMRLS / best member per setting", ""]
+            + _table(["setting", "best member (ours)", "dissertation's AMRLS / best (published)",
+                      "ours, dissertation's pair", "ours, old default", "ours, new default"], closing_rows(results))
+            + [""])
+
+
+NOTES = ("Every condition runs with its section module's settings (see `amrls/experiments/league.py` for the grid, "
+         "the subset on pursuit and cart-pole, and the equal-budget and fault definitions). Rows are settings; "
+         "columns are the members alone (their metric) and each AMRLS pair (AMRLS / best member and AMRLS / worst "
+         "member; the std column is the spread over runs divided by the best (worst) member's mean).")
+
+EXPERIMENTS = [
+    Experiment("league", "The league: every rule × weight method on each chapter-5 setting", "§3.2, §3.4, Chapter 5",
+               tuple(STUDIES), _summarize, notes=NOTES, details=_details, in_all=False),
+]
