@@ -456,7 +456,7 @@ class TestCmac:
         fm = FeatureMap.cmac([0, 0, 0], [7, 7, 7], 7, 5, 2048)
         assert (fm.n_features, fm.n_active, fm.dim, fm.conceptual_size) == (2048, 5, 3, 5 * 8**3)
         assert fm.label == "cmac(m_n=5, sections=7, m=2048)"
-        assert fm.param_arrays()[0].tolist() == [3, 7, 5, 2048]
+        assert fm.param_arrays()[0].tolist() == [3, 7, 5, 2048, 0]
         assert fm.encode([0.1, 3.5, 6.9]).tolist() == [325, 431, 1318, 44, 931]
         # Nearby inputs share most of their m_n cells (generalisation); far ones share none.
         near, far = set(fm.encode([3.0, 3.0, 3.0])), set(fm.encode([3.5, 3.0, 3.0]))
@@ -509,12 +509,12 @@ class TestDispatcher:
 
     def test_param_arrays(self):
         ints, floats = FeatureMap.tiles([-1.2, -0.07], [0.6, 0.07], 9, 10).param_arrays()
-        assert ints.dtype == np.int64 and ints.tolist() == [2, 9, 10, 0]
+        assert ints.dtype == np.int64 and ints.tolist() == [2, 9, 10, 0, 0]
         assert floats.tolist() == [-1.2, -0.07, 0.6, 0.07]
         ints, floats = FeatureMap.hashed_tiles([2.0, 3.0], 8, 4096).param_arrays()
-        assert ints.tolist() == [2, 0, 8, 4096] and floats.tolist() == [2.0, 3.0]
-        assert FeatureMap.tabular(25).param_arrays()[0].tolist() == [1, 0, 1, 25]
-        assert FeatureMap.boxes().param_arrays()[0].tolist() == [4, 0, 1, 0]
+        assert ints.tolist() == [2, 0, 8, 4096, 0] and floats.tolist() == [2.0, 3.0]
+        assert FeatureMap.tabular(25).param_arrays()[0].tolist() == [1, 0, 1, 25, 0]
+        assert FeatureMap.boxes().param_arrays()[0].tolist() == [4, 0, 1, 0, 0]
 
     @pytest.mark.parametrize("fm", MAPS, ids=[fm.label for fm in MAPS])
     def test_equals_direct_encoder(self, fm):

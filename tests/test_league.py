@@ -57,15 +57,14 @@ def test_the_league_report_has_its_tables(maze_league):
         assert heading in report
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary) == len(records) == 3 + 2 * len(setting.pairs())
-    ratios = {(r["column"], r["metric"]): r["mean"] for r in summary}
+    ratios = {(r["row"], r["column"], r["metric"]): r["mean"] for r in summary}
     # A cell's two ratios are one mean over the best and over the worst member's mean.
     means = league.member_means(setting, results[league._study_key("table-5.1")])
-    pair = league.pair_label("wmv", "hedge")
-    assert ratios[pair, "AMRLS / best member"] * min(means) == pytest.approx(
-        ratios[pair, "AMRLS / worst member"] * max(means))
+    assert ratios["table-5.1 WMV", "hedge", "AMRLS / best member"] * min(means) == pytest.approx(
+        ratios["table-5.1 WMV", "hedge", "AMRLS / worst member"] * max(means))
     # Learning: on the maze every ensemble does far better than its worst member (λ = 0.01, the slowest) on
     # average (0.50-0.94 at 20 runs, seed 0).
-    worst = [v for (column, metric), v in ratios.items() if metric == "AMRLS / worst member"]
+    worst = [v for (_, _, metric), v in ratios.items() if metric == "AMRLS / worst member"]
     assert np.mean(worst) < 0.97
     rank = league.ranking(results)
     assert len(rank) == len(setting.pairs()) and rank[0][1] <= rank[-1][1]

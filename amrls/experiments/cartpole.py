@@ -334,9 +334,12 @@ WHY_5_8 = (
 )
 WHY_5_9 = (
     "Why it differs (numbers at the default 50 runs, seed 0). AC(λ) here is Barto et al.'s ASE/ACE (pole.c's "
-    "updates, α = 1000, β = 0.5, λ_v = 0.8, with the table's λ = 0.7 for the actor), but inside AMRLS — and alone, "
+    "updates, α = 1000, β = 0.5, λ_v = 0.8, with the table's λ = 0.7 for the actor); inside AMRLS — and alone, "
     "as the m = 1 case of the same agent — it acts on its decision (push right iff w > 0) with the ensemble's small "
-    "ε, not by sampling its own stochastic policy, and so it fails 28 of 50 runs; the runs it wins it wins fast "
+    "ε. It fails 28 of 50 runs, and the cause is the table's λ = 0.7, not the greedy action: over 100 runs of "
+    "AC(λ) alone (seed 0, streams of their own), acting greedily it succeeds in 47 of 100 runs at λ = 0.7 and in "
+    "98 of 100 at pole.c's λ = 0.9, and sampling its own stochastic policy (rule wap, proportional exploration) "
+    "does no better at λ = 0.7 (44 of 100). The runs it wins it wins fast "
     "(fewest steps). Q(λ) fails 7 and SARSA(λ) 6 runs. AMRLS (WMV) fails only 5 runs and needs the fewest "
     "episodes on average — the robustness the dissertation claims, though its AMRLS never failed and its AC(λ) "
     "alone needed fewer episodes (159) than AMRLS (237). Failed runs count 1,000 episodes each and dominate our "

@@ -103,7 +103,9 @@ class Setting:
         return EnsembleSpec(tuple(learners), rule=rule, weights=WeightSpec(method), exploration=self.exploration)
 
     def member(self, k: int) -> EnsembleSpec:
-        return EnsembleSpec((self.learners[k],), rule="wmv", exploration=self.exploration)
+        # A lone learner's greedy vote decides under any rule and weights; named anyway, not left to the defaults.
+        return EnsembleSpec((self.learners[k],), rule="wmv", weights=WeightSpec("accumulative"),
+                            exploration=self.exploration)
 
     def pairs(self) -> list[tuple[str, str]]:
         """The (rule, weights) pairs of this setting's grid that its learners allow."""
@@ -328,19 +330,24 @@ def fault_losses(setting: Setting, league: dict, faults: dict) -> dict[str, dict
 
 
 def _summarize(results, exp):
+    """Records: per setting, its members' metric (row ``ID members``, columns ``member 1..m``), and per rule (row
+    ``ID RULE``) and weight method (column) AMRLS / best member and AMRLS / worst member; the spread is the
+    standard deviation over runs of AMRLS's metric divided by the best (worst) member's mean."""
     out = []
     for setting in present(results):
         study = results[_study_key(setting.id)]
         runs = len(study[member_label(setting, 0)].run_index)
-        for k, mean in enumerate(member_means(setting, study)):
+        means = member_means(setting, study)
+        for k, mean in enumerate(means):
             values = setting.values(study[member_label(setting, k)])
-            out.append(Record(exp.id, setting.id, member_label(setting, k), setting.metric, mean, float(values.std()),
+            out.append(Record(exp.id, f"{setting.id} members", f"member {k + 1}",
+                              f"{setting.metric} (members {', '.join(setting.labels)})", mean, float(values.std()),
                               runs))
-        for pair, (mean, to_best, to_worst, spread) in cell_ratios(setting, study).items():
-            out.append(Record(exp.id, setting.id, pair, "AMRLS / best member", float(to_best), float(spread), runs))
-            out.append(Record(exp.id, setting.id, pair, "AMRLS / worst member", float(to_worst),
-                              float(spread * min(member_means(setting, study)) / max(member_means(setting, study))),
-                              runs))
+        for (rule, method), (_, to_best, to_worst, spread) in zip(setting.pairs(), cell_ratios(setting, study).values()):
+            row = f"{setting.id} {rule.upper()}"
+            out.append(Record(exp.id, row, method, "AMRLS / best member", float(to_best), float(spread), runs))
+            out.append(Record(exp.id, row, method, "AMRLS / worst member", float(to_worst),
+                              float(spread * min(means) / max(means)), runs))
     return out
 
 
