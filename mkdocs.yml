@@ -25,6 +25,7 @@ nav:
       - results/pursuit.md
       - results/cartpole.md
       - results/mountain-car.md
+      - results/league.md
   - Your own environment: own-environment.md
   - GA policy search (GARL): evolution.md
   - Aircraft pitch control: pitch.md

@@ -75,7 +75,7 @@ class WeightMethodInfo:
     lone_weight_never_falls: bool
 
 
-DEFAULT_WEIGHT_METHOD = "accumulative"  # chosen from the league (amrls.ensemble.DEFAULT_RULE says where)
+DEFAULT_WEIGHT_METHOD = "hedge"  # chosen from the league (amrls.ensemble.DEFAULT_RULE says where)
 
 WEIGHT_METHODS: dict[str, WeightMethodInfo] = {
     "fixed": WeightMethodInfo(FIXED, "the initial weights, never changed (all 1: the unweighted rules)", ("initial",),
@@ -316,8 +316,9 @@ class WeightSpec:
     Attributes
     ----------
     method:
-        A name in :data:`WEIGHT_METHODS`: ``fixed``, ``accumulative``,
-        ``hill_climber``, ``performance`` or ``staged``.
+        A name in :data:`WEIGHT_METHODS`: the dissertation's ``fixed``, ``accumulative``,
+        ``hill_climber``, ``performance`` or ``staged`` (§3.4.2), or ``reward_credit``, ``hedge``
+        or ``ucb``. Default :data:`DEFAULT_WEIGHT_METHOD` (``hedge``), chosen from the league.
     delta:
         The hill climber's step δ, 0 < δ < 1.
     eta:
