@@ -236,6 +236,63 @@ def random_pursuit(*, config=None, runs=2, episodes=10, max_steps=1000, jobs=1, 
     return run
 
 
+def garl_evaluation(kind, *, n_policies=6, n_starts=5, max_steps=3000, n_exemplars=30, seed=7):
+    """``evaluate_population`` of random cart-pole policies from random start states: fitness and steps."""
+    def run():
+        from amrls.envs import get_task
+        from amrls.evolution.evaluate import evaluate_population
+        from amrls.evolution.garl import TaskLandscape, initial_population, GARLConfig
+
+        rng = np.random.default_rng(seed)
+        task = get_task("cartpole").make()
+        landscape = TaskLandscape(task)
+        genomes = initial_population(kind, landscape, GARLConfig(population=n_policies, n_exemplars=n_exemplars,
+                                                                 init_scale=0.5), rng)
+        if kind != "ebp":  # policies that balance for a while: a known gain plus noise
+            gain = np.array([0.5, 1.0, 20.0, 3.0])
+            if kind == "lcbp":
+                genomes += gain
+            else:
+                genomes[:, [1, 3, 8, 10]] += gain
+        starts = rng.uniform(-1, 1, (n_starts, 4)) * np.array([1.0, 0.5, 0.15, 0.5])
+        fitness, steps = evaluate_population(task, kind, genomes, starts, max_steps=max_steps,
+                                             scale=landscape.scale, jobs=1)
+        return {"fitness": fitness, "steps": steps}
+    return run
+
+
+def garl_bench_policies(*, max_steps=5000):
+    """The bench's balancing GARL populations (``amrls.bench.garl_policies``) from near-upright random starts."""
+    def run():
+        from amrls.bench import EBP_BOX, garl_policies
+        from amrls.envs import get_task
+        from amrls.evolution.evaluate import evaluate_population
+
+        task = get_task("cartpole").make()
+        starts = np.random.default_rng(11).uniform(-1, 1, (3, 4)) * np.array([0.5, 0.3, 0.05, 0.3])
+        fields = {}
+        for kind, genomes in garl_policies(n_policies=4).items():
+            fitness, steps = evaluate_population(task, kind, genomes, starts, max_steps=max_steps,
+                                                 scale=1.0 / (2 * EBP_BOX), jobs=1)
+            fields[f"{kind}.fitness"], fields[f"{kind}.steps"] = fitness, steps
+        return fields
+    return run
+
+
+def garl_run(kind, *, generations=4, seed=3):
+    """A short GARL run on the cart-pole from random starts: the final population, its fitness, the history."""
+    def run():
+        from amrls.evolution.garl import GARLConfig, TaskLandscape, garl
+
+        landscape = TaskLandscape("cartpole", start_ranges=((-0.5, -0.3, -0.1, -0.3), (0.5, 0.3, 0.1, 0.3)))
+        config = GARLConfig(population=8, children=2, generations=generations, n_exemplars=20, n_starts=2,
+                            max_steps=2000)
+        result = garl(landscape, kind, config, seed=seed)
+        return {"population": result.population, "fitness": result.fitness,
+                "history": np.array(result.history, dtype=np.float64)}
+    return run
+
+
 def agent(spec, env_id, *, features=None, episodes=5, max_steps=300, eval_episodes=2, env_kwargs=None):
     """``AMRLSAgent`` through ``train`` and ``evaluate`` on a Gymnasium environment."""
     def run():
@@ -437,6 +494,13 @@ def configurations() -> dict:
     c["agent/mountain_car/tiles/sarsa_lambda"] = agent(
         ensemble([learner("sarsa_lambda", 0.8, alpha=0.05, gamma=1.0)], "wbc", exploration=mc),
         "amrls/MountainCar-v0", features=FeatureMap.tiles(MC_LOW, MC_HIGH, 9, 10), episodes=3, max_steps=300)
+
+    # GARL (chapter 4): the compiled evaluator of each policy kind, and short GARL runs.
+    for kind in ("lcbp", "pcbp", "ebp"):
+        c[f"garl/evaluate/{kind}"] = garl_evaluation(kind)
+        c[f"garl/run/{kind}"] = garl_run(kind)
+    c["garl/evaluate/ebp-100"] = garl_evaluation("ebp", n_exemplars=100, n_policies=4)
+    c["garl/evaluate/bench-policies"] = garl_bench_policies()
     return c
 
 
