@@ -36,7 +36,7 @@ from typing import Callable
 import numpy as np
 from numba import njit, prange
 
-from amrls.envs.protocol import Task, task_observe, task_step
+from amrls.envs.protocol import Task, task_observe, task_sizes, task_step
 from amrls.evolution.policies import ACTIONS, EBP, KIND_NAMES, genome_size, kind_code, n_terms, prepare_ebp
 from amrls.runner.threads import numba_threads
 from amrls.utils.jit import kernel
@@ -63,21 +63,25 @@ def return_fitness(steps, total_reward, terminated, final_obs, fit_params):
     return total_reward
 
 
-@kernel
-def run_episode(task, action, genome, scale, prep, n_actions, start, max_steps, states, obs, work):
-    """One episode of a policy from ``start``; returns ``(steps, return, terminated)``.
+@kernel(inline="always")
+def begin_episode(task, start, states, obs):
+    """Copy ``start`` into row 0 of ``states`` and observe it into ``obs``."""
+    for j in range(start.shape[0]):
+        states[0, j] = start[j]
+    task_observe(task, states[0], obs)
+
+
+@kernel(inline="always")
+def run_episode(task, action, genome, scale, prep, n_actions, max_steps, states, obs, work, cur, steps, total):
+    """Run one episode of a policy on from step ``steps`` (state in row ``cur`` of ``states``, its observation
+    in ``obs``, return so far ``total``) until it terminates or has run ``max_steps`` steps; returns
+    ``(steps, return, terminated)``.
 
     ``action`` is the kind's step function (:data:`~amrls.evolution.policies.ACTIONS`), ``prep`` the
     EBP's prepared exemplars (:func:`~amrls.evolution.policies.prepare_ebp`). ``states`` (2 × state
     size) holds the state at t and t+1 (rows swap roles each step); on return ``obs`` is the last
     observation.
     """
-    cur = 0
-    for j in range(start.shape[0]):
-        states[0, j] = start[j]
-    task_observe(task, states[0], obs)
-    steps = 0
-    total = 0.0
     terminated = False
     while steps < max_steps and not terminated:
         a = action(genome, obs, scale, prep, n_actions, work)
@@ -88,26 +92,80 @@ def run_episode(task, action, genome, scale, prep, n_actions, start, max_steps, 
     return steps, total, terminated
 
 
+@kernel(inline="always")
+def run_two_episodes(task, action, genome0, genome1, scale, prep0, prep1, n_actions, max_steps, states0, states1,
+                     obs0, obs1, work0, work1, second):
+    """Episodes 0 and 1 (each begun by :func:`begin_episode`) stepped side by side while both last, then the
+    longer one on its own (:func:`run_episode`); without ``second`` episode 0 alone. Returns ``(steps,
+    return, terminated)`` of each (episode 1's are meaningless without ``second``).
+
+    Each episode's arithmetic is exactly that of :func:`run_episode`, so the records are the same; but a
+    step of an episode depends on its previous step (a chain of divisions, the sine and cosine, the
+    policy's sums), and two independent chains in one loop keep the core busy while each waits for its
+    own: on the cart-pole about 1.5× the steps per second of one episode at a time.
+    """
+    cur = 0
+    steps = 0
+    total0 = 0.0
+    total1 = 0.0
+    terminated0 = False
+    terminated1 = not second
+    while steps < max_steps and not terminated0 and not terminated1:
+        a0 = action(genome0, obs0, scale, prep0, n_actions, work0)
+        a1 = action(genome1, obs1, scale, prep1, n_actions, work1)
+        reward0, terminated0 = task_step(task, states0[cur], a0, states0[1 - cur], obs0)
+        reward1, terminated1 = task_step(task, states1[cur], a1, states1[1 - cur], obs1)
+        cur = 1 - cur
+        total0 += reward0
+        total1 += reward1
+        steps += 1
+    steps0 = steps1 = steps
+    if not terminated0:  # episode 0 goes on alone (or both have run max_steps: the loop below is empty)
+        steps0, total0, terminated0 = run_episode(task, action, genome0, scale, prep0, n_actions, max_steps, states0,
+                                                  obs0, work0, cur, steps, total0)
+    elif not terminated1:
+        steps1, total1, terminated1 = run_episode(task, action, genome1, scale, prep1, n_actions, max_steps, states1,
+                                                  obs1, work1, cur, steps, total1)
+    return steps0, total0, terminated0, steps1, total1, terminated1
+
+
 @njit(cache=True, parallel=True)
-def _evaluate(task, kind, action, genomes, scale, n_actions, starts, max_steps, fitness, fit_params, work_size,
+def _evaluate(task, kind, action, genomes, scale, starts, max_steps, fitness, fit_params, work_size,
               out_fitness, out_steps):
     n_policies, n_starts = out_fitness.shape
-    state_size = starts.shape[1]
-    obs_size = scale.shape[0]
+    n_episodes = n_policies * n_starts
+    # The task's sizes as constants of its type: the arrays below have known lengths, so the per-step loops
+    # over the observation unroll, and, allocated here, they cannot alias the genomes or the task's
+    # parameters, which then stay in registers (the episode loops are inlined for both reasons).
+    state_size, obs_size, n_actions = task_sizes(task)
     n_exemplars = genomes.shape[1] // (obs_size + 1) if kind == EBP else 1
-    for k in prange(n_policies * n_starts):
-        p = k // n_starts
-        s = k % n_starts
-        states = np.empty((2, state_size))
-        obs = np.empty(obs_size)
-        work = np.empty(work_size)
-        prep = np.empty((obs_size + 1, n_exemplars))
+    for pair in prange((n_episodes + 1) // 2):  # episodes 2·pair and 2·pair + 1, side by side
+        k0 = 2 * pair
+        second = k0 + 1 < n_episodes
+        k1 = k0 + 1 if second else k0
+        p0, s0, p1, s1 = k0 // n_starts, k0 % n_starts, k1 // n_starts, k1 % n_starts
+        states0 = np.empty((2, state_size))
+        states1 = np.empty((2, state_size))
+        obs0 = np.empty(obs_size)
+        obs1 = np.empty(obs_size)
+        work0 = np.empty(work_size)
+        work1 = np.empty(work_size)
+        prep0 = np.empty((obs_size + 1, n_exemplars))
+        prep1 = np.empty((obs_size + 1, n_exemplars))
         if kind == EBP:
-            prepare_ebp(genomes[p], scale, prep)
-        steps, total, terminated = run_episode(task, action, genomes[p], scale, prep, n_actions, starts[s],
-                                               max_steps, states, obs, work)
-        out_steps[p, s] = steps
-        out_fitness[p, s] = fitness(steps, total, terminated, obs, fit_params)
+            prepare_ebp(genomes[p0], scale, prep0)
+            if second:
+                prepare_ebp(genomes[p1], scale, prep1)
+        begin_episode(task, starts[s0], states0, obs0)
+        begin_episode(task, starts[s1], states1, obs1)
+        steps0, total0, terminated0, steps1, total1, terminated1 = run_two_episodes(
+            task, action, genomes[p0], genomes[p1], scale, prep0, prep1, n_actions, max_steps, states0, states1,
+            obs0, obs1, work0, work1, second)
+        out_steps[p0, s0] = steps0
+        out_fitness[p0, s0] = fitness(steps0, total0, terminated0, obs0, fit_params)
+        if second:
+            out_steps[p1, s1] = steps1
+            out_fitness[p1, s1] = fitness(steps1, total1, terminated1, obs1, fit_params)
 
 
 def default_fitness(task: Task) -> tuple[Callable, np.ndarray]:
@@ -157,6 +215,6 @@ def evaluate_population(task: Task, kind, genomes, starts, *, max_steps: int, sc
     out_steps = np.zeros((genomes.shape[0], starts.shape[0]), dtype=np.int64)
     work_size = max(n_terms(info.obs_size), genomes.shape[1] // width, 1)
     with numba_threads(jobs):
-        _evaluate(task, code, ACTIONS[code], genomes, scale, info.n_actions, starts, int(max_steps), fitness, fit_params, work_size,
+        _evaluate(task, code, ACTIONS[code], genomes, scale, starts, int(max_steps), fitness, fit_params, work_size,
                   out_fitness, out_steps)
     return out_fitness, out_steps
