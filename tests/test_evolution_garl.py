@@ -114,14 +114,32 @@ def test_td_like_ebp_mutation_takes_the_action_of_the_exemplar_nearest_to_the_ne
 def test_bad_settings_are_one_clear_error():
     for settings, message in (({"population": 7}, "even"), ({"n_exemplars": 0}, "N_g"),
                               ({"mutation_base": -0.1}, "mutation_base"), ({"mutation_size": -1.0}, "mutation_size"),
-                              ({"children": 0}, "children"), ({"time_limit": -5.0}, "time_limit")):
+                              ({"children": 0}, "children"), ({"time_limit": -5.0}, "time_limit"),
+                              ({"nonlinear_scale": 0.0}, "nonlinear_scale")):
         with pytest.raises(ValueError, match=message) as info:
             GARLConfig(**settings)
         assert "\n" not in str(info.value)
 
 
+def test_pcbp_starts_nearly_linear():
+    from amrls.evolution.garl import initial_population
+    from amrls.evolution.policies import linear_terms
+
+    landscape = TaskLandscape("cartpole")
+    config = GARLConfig(population=200, init_scale=2.0, nonlinear_scale=0.01)
+    pop = initial_population("pcbp", landscape, config, np.random.default_rng(0))
+    linear = np.zeros(15, dtype=bool)
+    linear[linear_terms(4, 2)] = True
+    assert linear.nonzero()[0].tolist() == [1, 3, 8, 10]  # x, ẋ, θ, θ̇ in Eq. (4.3)'s order
+    assert 1.9 < np.abs(pop[:, linear]).max() <= 2.0
+    assert 0.019 < np.abs(pop[:, ~linear]).max() <= 0.02
+    lcbp = initial_population("lcbp", landscape, config, np.random.default_rng(0))
+    assert 1.9 < np.abs(lcbp).max() <= 2.0  # the linear policy is not shrunk
+
+
 def test_garl_learns_to_balance_the_cartpole_from_the_zero_state():
-    config = GARLConfig(population=10, children=4, generations=12, max_steps=5000)
+    # A random cubic start (all 15 terms in ±1): nothing balances at first, so what balances is learned.
+    config = GARLConfig(population=10, children=4, generations=12, max_steps=5000, nonlinear_scale=1.0)
     history = []
     result = garl("cartpole", "pcbp", config, seed=4, progress=lambda *row: history.append(row))
     assert history[0][1] < 100  # no random initial PCBP lasts 1,000 steps (fitness 0.1 a step)

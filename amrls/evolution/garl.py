@@ -49,7 +49,7 @@ from amrls.evolution.operators import (
     ebp_mutate,
     mutation_rate,
 )
-from amrls.evolution.policies import BOXES, EBP, KIND_NAMES, genome_size, kind_code
+from amrls.evolution.policies import BOXES, EBP, KIND_NAMES, PCBP, genome_size, kind_code, linear_terms
 
 DEFAULT_RANGE = 1.0
 """Half-width of an exemplar range where the task's observation bound is infinite (a velocity)."""
@@ -64,7 +64,11 @@ class GARLConfig:
     """Settings of one GARL run (§4.1; defaults: N_c around 50, N_g = 100, as §4.1.2 says).
 
     ``init_scale``: CBP coefficients start uniform in ``±init_scale`` (the
-    text gives no range). ``n_starts`` start states per evaluation, drawn once
+    text gives no range); PCBP's constant and higher-order terms in
+    ``±init_scale·nonlinear_scale``. Table 4.1's PCBP learned nothing from
+    ±1 for all 15 terms (0 of 100 test states, 6-run pilot) and 37.5 with the
+    higher-order terms in ±0.01 (``docs/evolution.md``): a random cubic
+    policy almost never balances, a nearly linear one often does. ``n_starts`` start states per evaluation, drawn once
     (``resample_starts=False``) or every generation; ``max_steps`` the
     episode cap (Eq. 4.10's success: 100,000). ``mutation_base`` is Eq. 4.7's
     0.1 and ``mutation_size`` the CBP mutation's ±5 %.
@@ -75,6 +79,7 @@ class GARLConfig:
     generations: int = 100
     n_exemplars: int = 100
     init_scale: float = 1.0
+    nonlinear_scale: float = 0.01
     n_starts: int = 1
     resample_starts: bool = False
     max_steps: int = 100_000
@@ -96,6 +101,8 @@ class GARLConfig:
             (_is_int(self.n_starts) and self.n_starts >= 1, f"n_starts must be an integer ≥ 1, got {self.n_starts!r}"),
             (_is_int(self.max_steps) and self.max_steps >= 1, f"max_steps must be an integer ≥ 1, got {self.max_steps!r}"),
             (_finite(self.init_scale) and self.init_scale > 0, f"init_scale must be > 0, got {self.init_scale!r}"),
+            (_finite(self.nonlinear_scale) and self.nonlinear_scale > 0,
+             f"nonlinear_scale must be > 0, got {self.nonlinear_scale!r}"),
             (_finite(self.mutation_base) and 0 <= self.mutation_base <= 1,
              f"mutation_base (Eq. 4.7's 0.1) must be a rate in [0, 1], got {self.mutation_base!r}"),
             (_finite(self.mutation_size) and self.mutation_size >= 0,
@@ -278,7 +285,7 @@ class GARLResult:
 
 def initial_population(kind, landscape, config: GARLConfig, rng: np.random.Generator) -> np.ndarray:
     """§4.1.2: EBP exemplars uniform in the exemplar ranges with random actions; CBP coefficients uniform in
-    ``±init_scale``."""
+    ``±init_scale``, PCBP's constant and higher-order terms shrunk by ``nonlinear_scale``."""
     code = kind_code(kind)
     size = genome_size(code, landscape.obs_size, landscape.n_actions, config.n_exemplars)
     if code == EBP:
@@ -287,7 +294,12 @@ def initial_population(kind, landscape, config: GARLConfig, rng: np.random.Gener
         pop[..., :-1] = low + (high - low) * rng.random((config.population, config.n_exemplars, landscape.obs_size))
         pop[..., -1] = rng.integers(landscape.n_actions, size=(config.population, config.n_exemplars))
         return pop.reshape(config.population, size)
-    return rng.uniform(-config.init_scale, config.init_scale, size=(config.population, size))
+    population = rng.uniform(-config.init_scale, config.init_scale, size=(config.population, size))
+    if code == PCBP:
+        shrink = np.full(size, config.nonlinear_scale)
+        shrink[linear_terms(landscape.obs_size, landscape.n_actions)] = 1.0
+        population *= shrink
+    return population
 
 
 def generation_rng(seed: int, stream: int, generation: int) -> np.random.Generator:

@@ -58,6 +58,17 @@ def n_terms(obs_size: int) -> int:
     return 1 + 7 * (obs_size // 2) + 2 * (obs_size % 2)
 
 
+def linear_terms(obs_size: int, n_actions: int) -> np.ndarray:
+    """Positions, in a PCBP genome, of the coefficients of the first-order terms of Eq. (4.3) (x, ẋ, θ, θ̇
+    for the cart-pole: 1, 3, 8, 10), in every coefficient row."""
+    row = [1 + 7 * k + off for k in range(obs_size // 2) for off in (0, 2)]
+    if obs_size % 2:
+        row.append(1 + 7 * (obs_size // 2))
+    rows = 1 if n_actions == 2 else n_actions
+    width = n_terms(obs_size)
+    return np.array([r * width + j for r in range(rows) for j in row], dtype=np.int64)
+
+
 def genome_size(kind, obs_size: int, n_actions: int, n_exemplars: int = 0) -> int:
     """The length of a genome of ``kind`` for a task of ``obs_size`` observed variables and ``n_actions`` actions."""
     code = kind_code(kind)
