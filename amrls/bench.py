@@ -34,11 +34,14 @@ from amrls.utils.clock import Rates, measure_rates
 from amrls.weights import WeightSpec
 
 EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.1, end=0.0, rate=0.95, schedule="exponential")
+# Every line names its weight method: the lines measure the configurations their targets were set on, so a
+# change of the package's defaults (the league's `hedge`) must not move them.
+BENCH_WEIGHTS = WeightSpec("accumulative")
 # The two per-core maze lines and their targets on the project's machine (env-steps/s, one core).
-SINGLE = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=0.8),), rule="wmv",
+SINGLE = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=0.8),), rule="wmv", weights=BENCH_WEIGHTS,
                       exploration=EXPLORATION)
 AMRLS_WBC = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.95, lam=lam) for lam in (0.01, 0.5, 0.8)),
-                         rule="wbc", weights=WeightSpec("accumulative"), exploration=EXPLORATION)
+                         rule="wbc", weights=BENCH_WEIGHTS, exploration=EXPLORATION)
 SINGLE_LINE, AMRLS_LINE = "(a) SARSA(λ), 1 core", "(b) AMRLS 3×SARSA(λ) WBC, 1 core"
 PER_CORE_TARGETS = {SINGLE_LINE: 10e6, AMRLS_LINE: 3e6}
 SINGLE_CORE_RUNS = 20  # one run is ~1 ms: time several one-core runs back to back
@@ -125,9 +128,10 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
                   _compiled_line(AMRLS_WBC, maze, runs, episodes, cores)))
     # Cart-pole AMRLS of three learners on Barto's boxes, mountain car SARSA(λ) on 10 tilings.
     cart = EnsembleSpec((LearnerSpec("ac_lambda", alpha=0.5, beta=0.5, lam=0.7), LearnerSpec("q_lambda", alpha=0.5, lam=0.7),
-                         LearnerSpec("sarsa_lambda", alpha=0.5, lam=0.7)), rule="wmv", exploration=ExplorationSpec(start=0.01))
+                         LearnerSpec("sarsa_lambda", alpha=0.5, lam=0.7)), rule="wmv", weights=BENCH_WEIGHTS,
+                        exploration=ExplorationSpec(start=0.01))
     car = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.01, gamma=1.0, lam=0.8, traces="replacing"),), rule="wmv",
-                       exploration=ExplorationSpec(start=0.0))
+                       weights=BENCH_WEIGHTS, exploration=ExplorationSpec(start=0.0))
     tiles = FeatureMap.tiles((-1.2, -0.07), (0.5, 0.07), 9, 10)
     cp_episodes, mc_episodes = (20, 5) if quick else (200, 30)
     lines.append(("cart-pole AMRLS 3 learners, 1 core", _control_line(cart, "cartpole", FeatureMap.boxes(), 2, cp_episodes,
@@ -143,7 +147,7 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
 
     pitch_spec = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.02, gamma=0.99, lam=0.8),
                                LearnerSpec("q_lambda", alpha=0.02, gamma=0.99, lam=0.8),
-                               LearnerSpec("r_learning", alpha=0.02, beta=0.01)), rule="wmv",
+                               LearnerSpec("r_learning", alpha=0.02, beta=0.01)), rule="wmv", weights=BENCH_WEIGHTS,
                               exploration=ExplorationSpec(start=0.1, rate=0.99, schedule="exponential"))
     pitch_episodes, pitch_cap = (10 if quick else 40), pitch.success_steps(pitch.DEFAULT_PARAMS)
     for name, pitch_runs, pitch_jobs in (("pitch AMRLS SARSA+Q+R CMAC, 1 core", 2, 1),
@@ -162,7 +166,7 @@ def main(runs: int = 50, quick: bool = False) -> list[tuple[str, Rates]]:
 
 # -- the altitude task (§5.5.2): a 233,280-entry table, where sparse traces should pay ----------------------------
 ALTITUDE_AMRLS = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, gamma=0.99, lam=lam) for lam in (0.8, 0.5, 0.3)),
-                              rule="wmv", exploration=ExplorationSpec(start=0.1, rate=0.99, schedule="exponential"))
+                              rule="wmv", weights=BENCH_WEIGHTS, exploration=ExplorationSpec(start=0.1, rate=0.99, schedule="exponential"))
 """AMRLS of three SARSA(λ) learners (λ = 0.8, 0.5, 0.3, Figure 5.20's) with WMV on Table 5.16."""
 
 
@@ -244,7 +248,7 @@ class PrintedLines(list):
 
 # -- AMRLSAgent.step, the step-at-a-time path ----------------------------------------------------------
 STEP_ENSEMBLE = EnsembleSpec(tuple(LearnerSpec("sarsa_lambda", alpha=0.1, lam=lam) for lam in (0.01, 0.5, 0.8)),
-                             rule="wmv")
+                             rule="wmv", weights=BENCH_WEIGHTS)
 STEP_TARGET_US = 5.0  # the target for AMRLSAgent.step's overhead (µs per step)
 
 
