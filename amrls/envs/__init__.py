@@ -149,20 +149,16 @@ def register_envs() -> None:
             entry_point="amrls.envs.classic_gym:MountainCarEnv",
             max_episode_steps=10_000,
         )
-    if PITCH_ENV_ID not in gymnasium.registry:  # the generic TaskEnv; episodes succeed at 5,500 steps (110 s)
-        gymnasium.register(
-            id=PITCH_ENV_ID,
-            entry_point="amrls.envs.classic_gym:TaskEnv",
-            kwargs={"task": "pitch"},
-            max_episode_steps=pitch.success_steps(pitch.DEFAULT_PARAMS),
-        )
-    if ALTITUDE_ENV_ID not in gymnasium.registry:  # the generic TaskEnv; episodes succeed at 5,000 steps (100 s)
-        gymnasium.register(
-            id=ALTITUDE_ENV_ID,
-            entry_point="amrls.envs.classic_gym:TaskEnv",
-            kwargs={"task": "altitude"},
-            max_episode_steps=altitude.success_steps(altitude.DEFAULT_PARAMS),
-        )
+    # The flight tasks through the generic TaskEnv; an episode ends at its success length (pitch 5,500 steps,
+    # 110 s; altitude 5,000 steps, 100 s).
+    for env_id, module in ((PITCH_ENV_ID, pitch), (ALTITUDE_ENV_ID, altitude)):
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id,
+                entry_point="amrls.envs.classic_gym:TaskEnv",
+                kwargs={"task": module.NAME},
+                max_episode_steps=module.success_steps(module.DEFAULT_PARAMS),
+            )
 
 
 register_envs()
