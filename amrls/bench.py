@@ -355,16 +355,36 @@ def garl_policies(n_policies: int = 8, n_exemplars: int = 100, seed: int = 0) ->
     return {"lcbp": gains, "pcbp": pcbp, "ebp": ebp}
 
 
-def gymnasium_lcbp_loop(gain, steps: int) -> int:
-    """The plain-Python reference: an LCBP policy (Eq. 4.2) stepping Gymnasium's ``CartPole-v1`` for ``steps``
-    steps (resetting when an episode ends); returns the steps taken."""
+def python_policy(kind: str, genome, scale=None):
+    """A plain-Python (NumPy) twin of a GARL policy, ``obs -> action``, as a user without the compiled evaluator
+    would write it: Eq. (4.2)'s ``sign(k·obs)``, Eq. (4.3)'s 15 terms then their dot product, or the nearest
+    exemplar by ``numpy.argmin`` over the scaled squared distances (two actions, four variables)."""
+    genome = np.asarray(genome, dtype=float)
+    if kind == "lcbp":
+        return lambda obs: 1 if float(genome @ obs) > 0 else 0
+    if kind == "pcbp":
+        def pcbp(obs):
+            x, x_dot, theta, theta_dot = (float(v) for v in obs)
+            terms = np.array([1.0, x, x * x, x_dot, x_dot * x_dot, x * x_dot, x * x * x_dot, x * x_dot * x_dot, theta,
+                              theta * theta, theta_dot, theta_dot * theta_dot, theta * theta_dot,
+                              theta * theta * theta_dot, theta * theta_dot * theta_dot])
+            return 1 if float(genome @ terms) > 0 else 0
+        return pcbp
+    exemplars = genome.reshape(-1, 5)
+    scale = np.ones(4) if scale is None else np.asarray(scale, dtype=float)
+    states, actions = exemplars[:, :4] * scale, exemplars[:, 4].astype(int)
+    return lambda obs: int(actions[np.argmin(((states - np.asarray(obs, dtype=float) * scale) ** 2).sum(axis=1))])
+
+
+def gymnasium_policy_loop(policy, steps: int) -> int:
+    """The plain-Python reference: ``policy(obs) -> action`` (:func:`python_policy`) stepping Gymnasium's
+    ``CartPole-v1`` for ``steps`` steps (resetting when an episode ends); returns the steps taken."""
     import gymnasium as gym
 
     env = gym.make("CartPole-v1")
-    gain = np.asarray(gain, dtype=float)
     obs, _ = env.reset(seed=0)
     for _ in range(steps):
-        obs, _, terminated, truncated, _ = env.step(1 if float(gain @ obs) > 0 else 0)
+        obs, _, terminated, truncated, _ = env.step(policy(obs))
         if terminated or truncated:
             obs, _ = env.reset()
     env.close()
@@ -372,8 +392,9 @@ def gymnasium_lcbp_loop(gain, steps: int) -> int:
 
 
 def garl_lines(quick: bool = False) -> list[tuple[str, Rates, Rates]]:
-    """The GARL evaluation lines: ``(name, wall-clock rates, CPU-time rates)`` of the compiled evaluator on
-    one core for LCBP, PCBP and EBP-100 cart-pole populations, and first the Gymnasium reference."""
+    """The GARL evaluation lines: for LCBP, PCBP and EBP-100 cart-pole populations, ``(name, wall-clock rates,
+    CPU-time rates)`` of the plain-Python loop of the first policy through Gymnasium (the reference the
+    compiled line is measured against), then of the compiled evaluator on one core."""
     import time
 
     from amrls.envs import get_task
@@ -382,14 +403,17 @@ def garl_lines(quick: bool = False) -> list[tuple[str, Rates, Rates]]:
     task = get_task("cartpole").make()
     policies = garl_policies()
     start = np.zeros((1, 4))
+    scale = 1.0 / (2 * EBP_BOX)
     reference_steps = 5_000 if quick else 50_000
-    lines = [("reference: LCBP through Gymnasium CartPole-v1, plain Python",
-              measure_rates(lambda: gymnasium_lcbp_loop(GARL_GAIN, reference_steps), repeats=3),
-              measure_rates(lambda: gymnasium_lcbp_loop(GARL_GAIN, reference_steps), repeats=1,
-                            timer=time.process_time))]
+    lines = []
     for kind, genomes in policies.items():
+        label = "EBP-100" if kind == "ebp" else kind.upper()
+        policy = python_policy(kind, genomes[0], scale)
+        lines.append((f"reference: {label} through Gymnasium CartPole-v1, plain Python",
+                      measure_rates(lambda: gymnasium_policy_loop(policy, reference_steps), repeats=3),
+                      measure_rates(lambda: gymnasium_policy_loop(policy, reference_steps), repeats=1,
+                                    timer=time.process_time)))
         max_steps = (20_000 if quick else 400_000) // (5 if kind == "ebp" else 1)
-        scale = 1.0 / (2 * EBP_BOX)
         evaluate_population(task, kind, genomes, start, max_steps=10, scale=scale, jobs=1)  # compile / load
 
         def go(kind=kind, genomes=genomes, max_steps=max_steps):
@@ -397,7 +421,6 @@ def garl_lines(quick: bool = False) -> list[tuple[str, Rates, Rates]]:
             assert (steps == max_steps).all()  # every policy balanced: the rate is of long episodes
             return int(steps.sum())
 
-        label = "EBP-100" if kind == "ebp" else kind.upper()
         lines.append((f"GARL {label} evaluation, {len(genomes)} policies, 1 core", measure_rates(go),
                       measure_rates(go, timer=time.process_time)))
     return lines
@@ -439,17 +462,23 @@ def altitude_garl_line(quick: bool = False, n_policies: int = 8, n_exemplars: in
 
 def print_garl_lines(quick: bool = False) -> list[tuple[str, Rates, Rates]]:
     """Print :func:`garl_lines` with the targets: cart-pole steps/s (wall clock: fastest and median repeat; CPU
-    time: fastest) and the ratio to the Gymnasium loop."""
+    time: fastest), the ratio to the plain-Python loop of the same policies (the line above it) and to the
+    LCBP loop, the cheapest policy in Python."""
     lines = garl_lines(quick)
-    reference = lines[0][1].best
+    lcbp_reference = lines[0][1].best
     width = max(len(name) for name, _, _ in lines)
     print(f"\n{'GARL evaluation (cart-pole)':<{width}}  {'steps/s':>12}  {'median':>12}  {'CPU-time':>12}  "
-          f"{'× Gym':>7}  target")
+          f"{'× Python':>8}  {'× LCBP loop':>11}  target")
+    reference = lcbp_reference
     for name, wall, cpu in lines:
-        kind = next((k for k in GARL_TARGETS if k.upper() in name.upper()), None)
-        target = f"≥ {GARL_TARGETS[kind] / 1e6:g} M" if kind and not name.startswith("reference") else ""
+        if name.startswith("reference"):
+            reference = wall.best
+            print(f"{name:<{width}}  {wall.best:12,.0f}  {wall.median:12,.0f}  {cpu.best:12,.0f}")
+            continue
+        kind = next(k for k in GARL_TARGETS if k.upper() in name.upper())
         print(f"{name:<{width}}  {wall.best:12,.0f}  {wall.median:12,.0f}  {cpu.best:12,.0f}  "
-              f"{wall.best / reference:7.0f}  {target}")
+              f"{wall.best / reference:8.0f}  {wall.best / lcbp_reference:11.0f}  "
+              f"≥ {GARL_TARGETS[kind] / 1e6:g} M and ≥ 100× Python")
     name, wall, cpu = altitude_garl_line(quick)  # the 747 altitude task (§4.2.2): no target, no Gymnasium twin
     print(f"{name:<{width}}  {wall.best:12,.0f}  {wall.median:12,.0f}  {cpu.best:12,.0f}")
     return lines + [(name, wall, cpu)]

@@ -104,3 +104,51 @@ def test_the_evaluator_ebp_step_finds_the_nearest_exemplar(d):
         brute = np.argmin((((genome.reshape(n, -1)[:, :d] - obs) * scale) ** 2).sum(axis=1))
         assert i == brute
         assert ebp_action(genome, obs, scale, prep, 2, work) == genome[i * (d + 1) + d]
+
+
+@pytest.mark.parametrize("d", [4, 3, 5])
+def test_polynomial_value_is_the_ordered_sum_over_the_terms(d):
+    """The evaluator's PCBP sums (no stored terms; Eq. 4.3 written out for four variables) are bit for bit the
+    terms' products added in order from 0.0, so every kind of step takes the same action."""
+    from amrls.evolution.policies import pcbp4_action, pcbp_action, polynomial_value, polynomial_value4
+
+    rng = np.random.default_rng(d)
+    width = n_terms(d)
+    terms = np.empty(width)
+    for _ in range(100):
+        obs = rng.normal(0, 2, d)
+        genome = rng.normal(0, 1, 3 * width)
+        polynomial_terms(obs, terms)
+        for row in range(3):
+            ordered = 0.0
+            for j in range(width):
+                ordered += genome[row * width + j] * terms[j]
+            assert polynomial_value(genome, row * width, obs) == ordered
+            if d == 4:
+                assert polynomial_value4(genome, row * width, obs) == ordered
+        for n_actions, size in ((2, width), (3, 3 * width)):
+            action = pcbp_action(genome[:size], obs, None, None, n_actions, None)
+            assert action == policy_action(PCBP, genome[:size], obs, np.ones(d), n_actions, WORK)
+            if d == 4:
+                assert pcbp4_action(genome[:size], obs, None, None, n_actions, None) == action
+
+
+def test_the_evaluator_ebp_step_breaks_ties_to_the_first_exemplar():
+    """Equal distances go to the lowest index, as in nearest_exemplar (actions here name their exemplar)."""
+    from amrls.evolution.policies import ebp_action, prepare_ebp
+
+    for d in (4, 3):
+        n = 40
+        states = np.zeros((n, d))
+        states[:, 0] = np.repeat(np.arange(n // 4), 4)  # four copies of each state
+        genome = np.concatenate([states, np.arange(n)[:, None]], axis=1).ravel()
+        prep = np.empty((d + 1, n))
+        prepare_ebp(genome, np.ones(d), prep)
+        for k in range(n // 4):
+            obs = np.zeros(d)
+            obs[0] = k + 0.25
+            assert ebp_action(genome, obs, np.ones(d), prep, n, np.empty(n)) == 4 * k
+            assert nearest_exemplar(genome, n, obs, np.ones(d)) == 4 * k
+        obs = np.full(d, np.nan)  # every distance NaN: exemplar 0, as the scalar search takes
+        assert ebp_action(genome, obs, np.ones(d), prep, n, np.empty(n)) == 0 == nearest_exemplar(genome, n, obs,
+                                                                                                  np.ones(d))

@@ -62,7 +62,7 @@ import numpy as np
 from numba import njit
 
 from amrls.envs.protocol import Task, get_task, task_observe, task_step
-from amrls.evolution.policies import ACTIONS, EBP, kind_code, n_terms, prepare_ebp
+from amrls.evolution.policies import EBP, evaluator_action, kind_code, n_terms, prepare_ebp
 from amrls.features.encoders import encode
 from amrls.features.maps import FeatureMap
 
@@ -199,10 +199,10 @@ def record_rollouts(task: Task | str, kind, genome, starts, *, max_steps: int, s
     out = Rollouts(np.zeros((S, T + 1, info.state_size)), np.zeros((S, T + 1, info.obs_size)),
                    np.full((S, T), -1, dtype=np.int64), np.zeros((S, T)), np.zeros(S, dtype=np.int64),
                    np.zeros(S, dtype=bool))
+    action = evaluator_action(code, info.obs_size)
     for s in range(S):
-        out.steps[s], out.terminated[s] = _record(task, ACTIONS[code], genome, scale, prep, info.n_actions, work,
-                                                  starts[s], T, out.states[s], out.obs[s], out.actions[s],
-                                                  out.rewards[s])
+        out.steps[s], out.terminated[s] = _record(task, action, genome, scale, prep, info.n_actions, work, starts[s], T,
+                                                  out.states[s], out.obs[s], out.actions[s], out.rewards[s])
     return out
 
 

@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit, prange
 
 from amrls.envs.protocol import Task, task_observe, task_sizes, task_step
-from amrls.evolution.policies import ACTIONS, EBP, KIND_NAMES, genome_size, kind_code, n_terms, prepare_ebp
+from amrls.evolution.policies import EBP, KIND_NAMES, evaluator_action, genome_size, kind_code, n_terms, prepare_ebp
 from amrls.runner.threads import numba_threads
 from amrls.utils.jit import kernel
 
@@ -110,7 +110,7 @@ def run_episode(task, action, genome, scale, prep, n_actions, max_steps, states,
     in ``obs``, Σ step_value so far ``total``) until it terminates or has run ``max_steps`` steps; returns
     ``(steps, Σ step_value, terminated)``.
 
-    ``action`` is the kind's step function (:data:`~amrls.evolution.policies.ACTIONS`), ``prep`` the
+    ``action`` is the kind's step function (:func:`~amrls.evolution.policies.evaluator_action`), ``prep`` the
     EBP's prepared exemplars (:func:`~amrls.evolution.policies.prepare_ebp`). ``states`` (2 × state
     size) holds the state at t and t+1 (rows swap roles each step); on return ``obs`` is the last
     observation.
@@ -250,6 +250,6 @@ def evaluate_population(task: Task, kind, genomes, starts, *, max_steps: int, sc
     out_steps = np.zeros((genomes.shape[0], starts.shape[0]), dtype=np.int64)
     work_size = max(n_terms(info.obs_size), genomes.shape[1] // width, 1)
     with numba_threads(jobs):
-        _evaluate(task, code, ACTIONS[code], genomes, scale, starts, int(max_steps), fitness,
+        _evaluate(task, code, evaluator_action(code, info.obs_size), genomes, scale, starts, int(max_steps), fitness,
                   task_reward if step_value is None else step_value, fit_params, work_size, out_fitness, out_steps)
     return out_fitness, out_steps

@@ -152,36 +152,105 @@ def prepare_ebp(genome, scale, prep):
 
 
 @kernel(inline="always")
-def _row_decision(genome, values, n_values, n_actions):
-    """Two actions: 1 iff ``genome · values > 0`` (the ``sign`` of Eqs. 4.2–4.3); more: argmax over the rows."""
+def linear_value(genome, offset, obs):
+    """``Σ_j genome[offset + j]·obs_j``, summed in order from 0.0: Eq. (4.2)'s ``k · obs``."""
+    acc = 0.0
+    for j in range(obs.shape[0]):
+        acc += genome[offset + j] * obs[j]
+    return acc
+
+
+@kernel(inline="always")
+def decide(value, genome, obs, n_actions):
+    """A coefficient policy's action from ``value(genome, offset, obs)`` of each coefficient row: two actions,
+    1 iff the one row's value is > 0 (the ``sign`` of Eqs. 4.2–4.3, ``sign(0)`` read as 0); more, the row of
+    the largest value (the first on ties), the rows ``len(genome) / n_actions`` numbers apart."""
     if n_actions == 2:
-        acc = 0.0
-        for j in range(n_values):
-            acc += genome[j] * values[j]
-        return 1 if acc > 0.0 else 0
+        return 1 if value(genome, 0, obs) > 0.0 else 0
+    width = genome.shape[0] // n_actions
     best = 0
     best_value = -np.inf
     for a in range(n_actions):
-        acc = 0.0
-        for j in range(n_values):
-            acc += genome[a * n_values + j] * values[j]
-        if acc > best_value:
-            best_value = acc
+        row_value = value(genome, a * width, obs)
+        if row_value > best_value:
+            best_value = row_value
             best = a
     return best
 
 
 @kernel(inline="always")
 def lcbp_action(genome, obs, scale, prep, n_actions, work):
-    """Eq. (4.2): the evaluator's LCBP step (``prep`` unused)."""
-    return _row_decision(genome, obs, obs.shape[0], n_actions)
+    """Eq. (4.2): the evaluator's LCBP step (``scale``, ``prep``, ``work`` unused)."""
+    return decide(linear_value, genome, obs, n_actions)
+
+
+@kernel(inline="always")
+def polynomial_value(genome, offset, obs):
+    """``Σ_k genome[offset + k]·term_k(obs)`` over the terms of the generalised Eq. (4.3) (module docstring),
+    summed in the order of :func:`polynomial_terms` from 0.0 — the same number as the dot product of a
+    coefficient row with those terms, without storing them."""
+    d = obs.shape[0]
+    acc = 0.0
+    acc += genome[offset] * 1.0
+    n = offset + 1
+    for j in range(0, d - 1, 2):
+        a = obs[j]
+        b = obs[j + 1]
+        acc += genome[n] * a
+        acc += genome[n + 1] * (a * a)
+        acc += genome[n + 2] * b
+        acc += genome[n + 3] * (b * b)
+        acc += genome[n + 4] * (a * b)
+        acc += genome[n + 5] * (a * a * b)
+        acc += genome[n + 6] * (a * b * b)
+        n += 7
+    if d % 2 == 1:
+        a = obs[d - 1]
+        acc += genome[n] * a
+        acc += genome[n + 1] * (a * a)
+    return acc
+
+
+@kernel(inline="always")
+def polynomial_value4(genome, offset, obs):
+    """:func:`polynomial_value` of four variables, Eq. (4.3) as printed (x, ẋ, θ, θ̇), its 15 terms written out
+    so that they and the coefficients stay in registers: the same sums in the same order."""
+    x, x_dot, theta, theta_dot = obs[0], obs[1], obs[2], obs[3]
+    acc = 0.0
+    acc += genome[offset] * 1.0
+    acc += genome[offset + 1] * x
+    acc += genome[offset + 2] * (x * x)
+    acc += genome[offset + 3] * x_dot
+    acc += genome[offset + 4] * (x_dot * x_dot)
+    acc += genome[offset + 5] * (x * x_dot)
+    acc += genome[offset + 6] * (x * x * x_dot)
+    acc += genome[offset + 7] * (x * x_dot * x_dot)
+    acc += genome[offset + 8] * theta
+    acc += genome[offset + 9] * (theta * theta)
+    acc += genome[offset + 10] * theta_dot
+    acc += genome[offset + 11] * (theta_dot * theta_dot)
+    acc += genome[offset + 12] * (theta * theta_dot)
+    acc += genome[offset + 13] * (theta * theta * theta_dot)
+    acc += genome[offset + 14] * (theta * theta_dot * theta_dot)
+    return acc
 
 
 @kernel(inline="always")
 def pcbp_action(genome, obs, scale, prep, n_actions, work):
-    """Eq. (4.3): the evaluator's PCBP step; the terms go into ``work``."""
-    count = polynomial_terms(obs, work)
-    return _row_decision(genome, work, count, n_actions)
+    """Eq. (4.3): the evaluator's PCBP step, :func:`decide` over :func:`polynomial_value` (``scale``,
+    ``prep``, ``work`` unused)."""
+    return decide(polynomial_value, genome, obs, n_actions)
+
+
+@kernel(inline="always")
+def pcbp4_action(genome, obs, scale, prep, n_actions, work):
+    """:func:`pcbp_action` for four observed variables (the cart-pole), over :func:`polynomial_value4`:
+    about 1.6× the evaluator's steps per second of the loop over pairs, whose trip count the compiler
+    does not see there."""
+    return decide(polynomial_value4, genome, obs, n_actions)
+
+
+LARGEST_INT64 = np.int64(0x7FFFFFFFFFFFFFFF)
 
 
 @kernel(inline="always")
@@ -190,11 +259,19 @@ def ebp_action(genome, obs, scale, prep, n_actions, work):
     the squared distances go into ``work[:N_g]``, then the first nearest exemplar gives the action — the
     same exemplar as :func:`nearest_exemplar` (the same sums, in the same order).
 
-    Four variables (the cart-pole) have their own loop with the variables in registers, about three
-    times faster than the general one here.
+    The search is two passes the compiler vectorises, not one compare-and-branch per exemplar: the least
+    distance, then the first exemplar at it. The least is taken over the distances' bit patterns read as
+    integers (``work.view(int64)``), which for the non-negative numbers that squared distances are order
+    exactly as the numbers do; a float minimum does not vectorise without fast-math flags, which would
+    reach every other operation of the inlined episode loop. A NaN observation (every distance NaN)
+    takes exemplar 0, as the scalar search does. Four variables (the cart-pole) have their own loop with
+    the variables in registers, which also takes the least in the same pass: 1.5× the steps per second
+    of a compare per exemplar, and about three times the general loop.
     """
     d = prep.shape[0] - 1
     n = prep.shape[1]
+    bits = work.view(np.int64)
+    least = LARGEST_INT64
     if d == 4:
         o0, o1, o2, o3 = obs[0] * scale[0], obs[1] * scale[1], obs[2] * scale[2], obs[3] * scale[3]
         for i in range(n):
@@ -203,6 +280,7 @@ def ebp_action(genome, obs, scale, prep, n_actions, work):
             c = prep[2, i] - o2
             e = prep[3, i] - o3
             work[i] = a * a + b * b + c * c + e * e
+            least = min(least, bits[i])
     else:
         for i in range(n):
             work[i] = 0.0
@@ -211,13 +289,12 @@ def ebp_action(genome, obs, scale, prep, n_actions, work):
             for i in range(n):
                 diff = prep[j, i] - o
                 work[i] += diff * diff
-    best = 0
-    best_dist = work[0]
-    for i in range(1, n):
-        if work[i] < best_dist:
-            best_dist = work[i]
-            best = i
-    return int(prep[d, best])
+        for i in range(n):
+            least = min(least, bits[i])
+    best = n
+    for i in range(n):  # the first index at the least: a minimum over indices, which vectorises too
+        best = min(best, i if bits[i] == least else n)
+    return int(prep[d, best if best < n else 0])
 
 
 @kernel(inline="always")
@@ -233,19 +310,28 @@ ACTIONS = {EBP: ebp_action, LCBP: lcbp_action, PCBP: pcbp_action, BOXES: boxes_a
 """The evaluator's step function of each policy kind, ``action(genome, obs, scale, prep, n_actions, work)``."""
 
 
+def evaluator_action(code: int, obs_size: int):
+    """The step function the evaluator runs for policies of kind ``code`` on ``obs_size`` observed variables:
+    :data:`ACTIONS`'s, except PCBP on four variables (the cart-pole), which has its terms written out
+    (:func:`pcbp4_action`). The choice is made here, once, because a test of the observation's size inside
+    the compiled step is not folded away and costs the written-out form most of its gain."""
+    if code == PCBP and obs_size == 4:
+        return pcbp4_action
+    return ACTIONS[code]
+
+
 @kernel(inline="always")
 def policy_action(kind, genome, obs, scale, n_actions, work):
     """The action of the policy ``(kind, genome)`` in observation ``obs`` (module docstring).
 
     ``scale`` is the EBP's per-variable distance scaling (unused by the
-    others); ``work`` a scratch array of at least :func:`n_terms` numbers
-    (PCBP's terms).
+    others); ``work`` a scratch array of at least one number (the boxes'
+    index; callers size it by :func:`n_terms`).
     """
     if kind == LCBP:
-        return _row_decision(genome, obs, obs.shape[0], n_actions)
+        return decide(linear_value, genome, obs, n_actions)
     if kind == PCBP:
-        count = polynomial_terms(obs, work)
-        return _row_decision(genome, work, count, n_actions)
+        return decide(polynomial_value, genome, obs, n_actions)
     if kind == EBP:
         n_exemplars = genome.shape[0] // (obs.shape[0] + 1)
         i = nearest_exemplar(genome, n_exemplars, obs, scale)
