@@ -583,11 +583,12 @@ def plot(curves, out, column, window):
 @cli.command("results-pages")
 @click.argument("results", type=click.Path(file_okay=False, exists=True, path_type=Path))
 @click.option("--docs", type=click.Path(file_okay=False, path_type=Path), default=Path("docs/results"), show_default=True)
-def results_pages(results, docs):
+@click.option("--update", is_flag=True, help="Replace only the experiments RESULTS holds; keep the others' data.")
+def results_pages(results, docs, update):
     """Write the docs' measured-beside-published pages from RESULTS (an `amrls reproduce --out` folder)."""
     from amrls.experiments.pages import write_pages
 
-    written = write_pages(results, docs)
+    written = write_pages(results, docs, update=update)
     click.echo(f"wrote {len(written)} files under {docs}")
 
 

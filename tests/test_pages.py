@@ -42,6 +42,19 @@ def test_pages_carry_every_number_of_the_summary(produced, tmp_path):
     assert "[§5.1, the maze world" in (tmp_path / "index.md").read_text()
 
 
+def test_update_replaces_only_the_rerun_experiments(produced, tmp_path):
+    """``--update`` keeps the data of experiments the results folder does not hold; a full write drops them."""
+    data = tmp_path / "data"
+    data.mkdir()
+    kept = json.loads((DOCS / "data" / "table-5.4.json").read_text())
+    (data / "table-5.4.json").write_text(json.dumps(kept))
+    write_pages(produced, tmp_path, update=True)
+    assert {p.name for p in data.glob("*.json")} == {"table-5.1.json", "table-5.4.json"}
+    assert "pursuit.md" in {p.name for p in tmp_path.glob("*.md")}
+    write_pages(produced, tmp_path)
+    assert {p.name for p in data.glob("*.json")} == {"table-5.1.json"}
+
+
 def test_a_summary_without_its_study_records_is_refused(produced, tmp_path):
     (tmp_path / "table-5.1").mkdir()
     (tmp_path / "table-5.1" / "summary.json").write_text((produced / "table-5.1" / "summary.json").read_text())

@@ -1,6 +1,6 @@
 """The measured-beside-published pages of the docs (``docs/results/``), generated from ``reproduce``'s outputs.
 
-``amrls results-pages RESULTS`` reads each experiment's ``RESULTS/ID/summary.json`` and the key of the
+``amrls results-pages RESULTS [--update]`` reads each experiment's ``RESULTS/ID/summary.json`` and the key of the
 study behind it (``RESULTS/studies/KEY/study.json``: runs, seed, code fingerprint), copies them into
 ``docs/results/data/ID.json``, and writes one page per dissertation section (one per module of
 :data:`amrls.experiments.SECTIONS`) plus an index, from those copies alone. The pages are therefore a
@@ -46,15 +46,19 @@ def collect(results: Path) -> dict[str, dict]:
     return data
 
 
-def write_pages(results: Path, docs: Path) -> list[Path]:
-    """Copy the data of ``results`` into ``docs/data/`` (replacing what is there) and render every page;
-    the files written."""
+def write_pages(results: Path, docs: Path, update: bool = False) -> list[Path]:
+    """Copy the data of ``results`` into ``docs/data/`` and render every page; the files written.
+
+    By default the copy replaces what is there (so that no experiment's data outlives a full rerun);
+    with ``update`` only the experiments found in ``results`` are replaced and the others' data kept (a
+    rerun of some ids after a change that touched only them)."""
     docs = Path(docs)
     data = collect(results)
     folder = docs / "data"
     folder.mkdir(parents=True, exist_ok=True)
     for old in folder.glob("*.json"):
-        old.unlink()
+        if not update or old.stem in data:
+            old.unlink()
     written = []
     for exp_id, entry in data.items():
         path = folder / f"{exp_id}.json"
