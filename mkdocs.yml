@@ -25,6 +25,9 @@ nav:
       - results/pursuit.md
       - results/cartpole.md
       - results/mountain-car.md
+      - results/pitch.md
+      - results/altitude.md
+      - results/hybrid.md
       - results/league.md
   - Your own environment: own-environment.md
   - GA policy search (GARL): evolution.md

@@ -62,3 +62,10 @@ def test_a_summary_without_its_study_records_is_refused(produced, tmp_path):
         write_pages(tmp_path, tmp_path / "docs")
     with pytest.raises(ValueError, match="no experiment outputs"):
         write_pages(tmp_path / "docs", tmp_path / "docs2")
+
+
+def test_an_experiment_without_studies_is_rendered_as_deterministic():
+    """figure-5.21 (classical controllers) has no study: no runs, no seed, no code fingerprint to show."""
+    entry = json.loads((DOCS / "data" / "figure-5.21.json").read_text())
+    assert entry["runs"] == {} and entry["seed"] is None
+    assert "`amrls reproduce figure-5.21` — deterministic: no runs, no seed." in render_pages(DOCS / "data")["altitude.md"]

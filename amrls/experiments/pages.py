@@ -38,9 +38,11 @@ def collect(results: Path) -> dict[str, dict]:
         if len(keys) != len(exp.studies):
             raise ValueError(f"{results}: {exp_id} has a summary but not the study records behind it "
                              f"(studies/{'/, studies/'.join(exp.studies)}/); rerun `amrls reproduce {exp_id}`")
+        # An experiment with no study (figure-5.21's classical controllers) is deterministic: no runs, no
+        # seed, and no study key to take the code fingerprint from.
         data[exp_id] = {"records": json.loads(summary.read_text()),
-                        "runs": {k["study"]: k["runs"] for k in keys}, "seed": keys[0]["seed"],
-                        "code": keys[0]["code"][:12]}
+                        "runs": {k["study"]: k["runs"] for k in keys}, "seed": keys[0]["seed"] if keys else None,
+                        "code": keys[0]["code"][:12] if keys else None}
     if not data:
         raise ValueError(f"{results}: no experiment outputs (ID/summary.json) found")
     return data
@@ -93,8 +95,8 @@ def render_pages(folder: Path) -> dict[str, str]:
         pages[name] = _section_page(section, title, ids, data)
         index.append(f"| [{title}]({name}) | {', '.join(f'`{i}`' for i in ids)} |")
     runs = sorted({n for entry in data.values() for n in entry["runs"].values()})
-    seeds = sorted({entry["seed"] for entry in data.values()})
-    codes = sorted({entry["code"] for entry in data.values()})
+    seeds = sorted({entry["seed"] for entry in data.values()} - {None})
+    codes = sorted({entry["code"] for entry in data.values()} - {None})
     pages["index.md"] = "\n".join([
         HEADER, "", "# Measured beside published", "",
         "Each page lists, per table or figure of the dissertation, every number `amrls reproduce` measured "
@@ -108,8 +110,8 @@ def render_pages(folder: Path) -> dict[str, str]:
 
 
 def _title(section) -> str:
-    """A section module's docstring's first line, without its final full stop."""
-    return (section.__doc__ or section.__name__).strip().splitlines()[0].rstrip(".")
+    """A section module's docstring's first paragraph as one line, without its final full stop."""
+    return " ".join((section.__doc__ or section.__name__).strip().split("\n\n")[0].split()).rstrip(".")
 
 
 def _section_page(section, title: str, ids: list[str], data: dict[str, dict]) -> str:
@@ -122,9 +124,9 @@ def _section_page(section, title: str, ids: list[str], data: dict[str, dict]) ->
     for exp_id in ids:
         exp, entry = EXPERIMENTS[exp_id], data[exp_id]
         runs = sorted(set(entry["runs"].values()))
-        lines += [f"## {exp.section}: {exp.title}", "",
-                  f"`amrls reproduce {exp_id}` — {', '.join(map(str, runs))} runs per condition, seed {entry['seed']}.",
-                  ""]
+        how = (f"{', '.join(map(str, runs))} runs per condition, seed {entry['seed']}" if runs
+               else "deterministic: no runs, no seed")
+        lines += [f"## {exp.section}: {exp.title}", "", f"`amrls reproduce {exp_id}` — {how}.", ""]
         if exp.notes:
             lines += [exp.notes, ""]
         lines += _pivot(entry["records"]) + [""]
