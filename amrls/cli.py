@@ -218,7 +218,7 @@ def list_experiments():
 @click.option("--quiet", "-q", is_flag=True, help="No progress and no per-number lines: one line per experiment.")
 @click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True, help="Where the runs are computed: this process, or Ray tasks (pip install 'amrls[ray]'; see docs/cluster.md). Results do not depend on it.")
 @click.option("--address", default=None, help="With --backend ray: a cluster to join (auto, or HOST:PORT of its head); none starts a local Ray instance.")
-@click.option("--chunk", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per chunk (default 10): the unit computed, stored in OUT/studies/KEY/chunks/ as it completes, and resumed after an interruption.")
+@click.option("--chunk", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per chunk (default 10, or the threads if more): the unit computed, stored in OUT/studies/KEY/chunks/ as it completes, and resumed after an interruption.")
 def reproduce(ids, runs, seed, jobs, out, fresh, figure_format, dpi, quiet, backend, address, chunk):
     """Reproduce tables and figures, for example table-5.1 figure-5.2 (`all`: every one).
 
@@ -470,7 +470,7 @@ def evolve(env_id, policy, generations, population, children, exemplars, starts,
 @click.option("--fresh", is_flag=True, help="Recompute, even a sweep stored in OUT/studies/ by an earlier run with the same arguments.")
 @click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True, help="This process, or Ray tasks (pip install 'amrls[ray]').")
 @click.option("--address", default=None, help="With --backend ray: a cluster to join (auto or HOST:PORT); none starts a local instance.")
-@click.option("--chunk", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per chunk (default 10).")
+@click.option("--chunk", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per chunk (default 10, or the threads if more).")
 def sweep(config, runs, jobs, out, fresh, backend, address, chunk):
     """Run a grid of ensemble specs on one task over R seeded runs; write OUT/sweep-NAME/sweep.csv (one row per
     spec and run), summary.json and summary.png. Stored and resumed as reproduce's studies are."""

@@ -168,6 +168,28 @@ def test_run_conditions_calls_each_batch_in_chunks_of_run_chunk():
                      for n, first in ((RUN_CHUNK, 0), (RUN_CHUNK, RUN_CHUNK), (1, 2 * RUN_CHUNK))]
 
 
+def test_the_local_default_chunk_gives_every_thread_a_run(monkeypatch):
+    """Chunks of RUN_CHUNK, or of the threads a local chunk runs on when there are more (a compiled loop spreads
+    one chunk's runs over them); on Ray, whose workers take chunks side by side, RUN_CHUNK."""
+    import numba
+
+    from amrls.experiments.chunks import LocalBackend, RayBackend, default_chunk
+
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 32)
+    assert default_chunk(LocalBackend(), None) == 32
+    assert default_chunk(LocalBackend(), 4) == RUN_CHUNK
+    assert default_chunk(LocalBackend(), 64) == 32  # jobs beyond the cores run on the cores
+    assert default_chunk(RayBackend.__new__(RayBackend), None) == RUN_CHUNK
+    calls = []
+
+    def batch(*, runs, seed, stream, first_run, jobs):
+        calls.append((first_run, runs))
+        return _Runs(np.arange(first_run, first_run + runs), stream)
+
+    results = run_conditions("study", {"a": batch}, runs=40, seed=8, jobs=None)
+    assert calls == [(0, 32), (32, 8)] and np.array_equal(results["a"].run_index, np.arange(40))
+
+
 def test_a_conditions_runs_depend_only_on_its_study_and_label():
     """Dropping or reordering the other conditions changes nothing; the stream is the (study, label) hash."""
     conditions = _noise_conditions()

@@ -40,7 +40,7 @@ def run_study(study: Study, *, runs: int, seed: int, jobs: int | None, out: Path
     """``(records, status)`` of ``runs`` runs of ``study``: loaded from ``out/studies/KEY/`` when stored there under
     the same key (:func:`amrls.experiments.store.study_key`) and ``fresh`` is false, else run and stored at once.
 
-    The runs are computed in chunks of ``chunk`` runs (default :data:`~amrls.experiments.base.RUN_CHUNK`) on
+    The runs are computed in chunks of ``chunk`` runs (default :func:`~amrls.experiments.chunks.default_chunk`) on
     ``backend`` (``None``/``"local"``: this process; ``"ray"`` or a
     :class:`~amrls.experiments.chunks.RayBackend`: a Ray cluster), each chunk saved under
     ``out/studies/KEY/chunks/`` as it completes, so an interrupted study resumes from its finished chunks

@@ -49,7 +49,8 @@ from amrls.experiments.store import (TABLES, atomic_write, atomic_write_text, li
                                     write_run_rows)
 
 RUN_CHUNK = 10
-"""Runs per call of a condition's batch: the granularity of progress reports."""
+"""Runs per call of a condition's batch, the granularity of progress reports: the default chunk, which on
+this process (the local backend) grows to the threads it runs on (:func:`amrls.experiments.chunks.default_chunk`)."""
 
 
 class RunBatch(Protocol):
@@ -74,11 +75,12 @@ def condition_stream(study: str, label: str) -> int:
 
 
 def run_conditions(study: str, conditions: Mapping[str, RunBatch], *, runs: int, seed: int, jobs: int | None,
-                   progress: Callable[[int], None] | None = None, chunk: int = RUN_CHUNK, backend=None,
+                   progress: Callable[[int], None] | None = None, chunk: int | None = None, backend=None,
                    store=None, report=None) -> dict[str, Any]:
     """Run every condition of ``study`` ``runs`` times under ``seed``; ``{label: records}`` in the given order.
 
-    Each condition's runs are computed ``chunk`` at a time (on ``backend``: this process by default, or a Ray
+    Each condition's runs are computed ``chunk`` at a time (default
+    :func:`~amrls.experiments.chunks.default_chunk`; on ``backend``: this process by default, or a Ray
     cluster; resumed from and saved to the chunk ``store`` when given: :mod:`amrls.experiments.chunks`),
     ``progress(n)`` called after each chunk of ``n`` runs, and the chunks concatenated; the records do not
     depend on ``chunk``, ``jobs`` or the backend.

@@ -52,8 +52,10 @@ from typing import Any, Callable, Iterable, Iterator, Mapping
 
 import numpy as np
 
+from amrls.experiments.base import RUN_CHUNK
 from amrls.experiments.store import (Unstorable, _record_type, _split_records, _type_name, atomic_write,
                                      atomic_write_text, code_fingerprint)
+from amrls.runner.threads import resolve_threads
 
 CHUNKS_DIR = "chunks"
 """The folder of a study's finished chunks, under ``out/studies/KEY/``."""
@@ -326,10 +328,21 @@ class ChunkReport:
     seconds: float = 0.0
 
 
+def default_chunk(backend, jobs: int | None) -> int:
+    """Runs per chunk when none is asked for: :data:`~amrls.experiments.base.RUN_CHUNK`, or on the local
+    backend at least the threads a chunk runs on (``jobs``, default every core numba has), since a compiled
+    loop spreads one chunk's runs over its threads: chunks of 10 would leave the cores past the tenth idle.
+    A Ray cluster spreads chunks over its workers instead. The records do not depend on the chunk."""
+    if isinstance(backend, LocalBackend):
+        return max(RUN_CHUNK, resolve_threads(jobs))
+    return RUN_CHUNK
+
+
 def run_chunks(study: str, conditions: Mapping[str, Callable], *, runs: int, seed: int, jobs: int | None,
-               chunk: int, backend=None, store: ChunkStore | None = None,
+               chunk: int | None = None, backend=None, store: ChunkStore | None = None,
                progress: Callable[[int], None] | None = None, report: ChunkReport | None = None) -> dict[str, Any]:
-    """``{label: records}`` of ``runs`` runs of every condition, computed chunk by chunk on ``backend``.
+    """``{label: records}`` of ``runs`` runs of every condition, computed chunk by chunk on ``backend``
+    (``chunk`` runs each, default :func:`default_chunk`).
 
     Chunks already in ``store`` are loaded, the others computed and saved
     there as they complete; ``progress(n)`` is called for every chunk of ``n``
@@ -339,6 +352,7 @@ def run_chunks(study: str, conditions: Mapping[str, Callable], *, runs: int, see
     from amrls.runner.records import concatenate_records
 
     backend = make_backend(backend)
+    chunk = default_chunk(backend, jobs) if chunk is None else chunk
     report = report if report is not None else ChunkReport()
     started = time.perf_counter()
     plan = plan_chunks(study, conditions, runs, chunk)

@@ -7,6 +7,12 @@ from contextlib import contextmanager
 import numba
 
 
+def resolve_threads(jobs: int | None) -> int:
+    """The threads ``jobs`` means: itself, capped at the cores numba has; ``None``, every one of them."""
+    available = numba.config.NUMBA_NUM_THREADS
+    return max(1, min(jobs or available, available))
+
+
 @contextmanager
 def numba_threads(jobs: int | None):
     """Run the enclosed compiled loops on ``jobs`` threads (default: all cores), then restore the count.
@@ -15,9 +21,8 @@ def numba_threads(jobs: int | None):
     """
     if jobs is not None and jobs < 1:
         raise ValueError(f"jobs must be ≥ 1, got {jobs}")
-    available = numba.config.NUMBA_NUM_THREADS
     previous = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(jobs or available, available)))
+    numba.set_num_threads(resolve_threads(jobs))
     try:
         yield
     finally:
