@@ -34,6 +34,7 @@ The dissertation's rows (AC 30.7 and GA-100 47.5 are Whitley et al.'s, LCBP
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -48,7 +49,8 @@ from amrls.envs import get_task
 from amrls.envs.protocol import step_once
 from amrls.evolution.evaluate import evaluate_population
 from amrls.evolution.garl import GARLConfig, TaskLandscape, garl
-from amrls.evolution.policies import BOXES, kind_code, n_terms, policy_action
+from amrls.evolution.operators import MUTATION_BASE, MUTATION_SIZE
+from amrls.evolution.policies import kind_code, n_terms, policy_action
 from amrls.experiments import plotting as _plotting  # noqa: F401  (selects the Agg backend)
 from amrls.experiments.base import Experiment, Record, Study, condition_stream, mean_std
 
@@ -60,6 +62,8 @@ N_TEST, TEST_STEPS = 100, 5_000
 POPULATION, CHILDREN, TRAIN_STARTS, TRAIN_STEPS = 50, 2, 3, 2_500
 BUDGET = 1_500
 """Episode evaluations per training run (GARL stops at the first generation that reaches it)."""
+SETTINGS_RUNS = 50
+"""garl-settings' default runs per cell."""
 LQR_Q, LQR_R = np.eye(4), np.eye(1)
 PAPER = {"AC": (60, 11, 30.7, 11.6), "GA-100": (71, 4, 47.5, 14.2), "LCBP": (56, 44, 50.1, 3.9),
          "PCBP": (71, 51, 61.4, 5.2)}
@@ -124,11 +128,12 @@ def _records(method, kind, genomes, evaluations, fitness, cpu, seed, first_run, 
                          np.arange(first_run, first_run + runs))
 
 
-def _landscape(seed: int, stream: int, run: int, jobs) -> TaskLandscape:
-    """Run ``run``'s training landscape: Eq. (4.10) over its own training start states."""
+def _landscape(seed: int, stream: int, run: int, jobs, n_starts: int = TRAIN_STARTS) -> TaskLandscape:
+    """Run ``run``'s training landscape: Eq. (4.10) over its own ``n_starts`` training start states (the first
+    states of a longer draw are those of a shorter one)."""
     rng = np.random.default_rng([seed, stream, run, 1])
     low, high = TEST_RANGES
-    starts = low + (high - low) * rng.random((TRAIN_STARTS, 4))
+    starts = low + (high - low) * rng.random((n_starts, 4))
     return _FixedStarts(_task(), starts, jobs=jobs)
 
 
@@ -143,17 +148,32 @@ class _FixedStarts(TaskLandscape):
         return self._starts[:n]
 
 
-def garl_config() -> GARLConfig:
-    return GARLConfig(population=POPULATION, children=CHILDREN, generations=10_000, n_starts=TRAIN_STARTS,
-                      max_steps=TRAIN_STEPS, max_evaluations=BUDGET)
+def garl_config(**settings) -> GARLConfig:
+    """Table 4.1's GARL (module docstring), any :class:`GARLConfig` field replaced by ``settings`` (the cells of
+    ``garl-settings``); ``settings`` may not replace the budget, which is what the comparison holds fixed."""
+    fields = {f.name for f in dataclasses.fields(GARLConfig)} - {"max_evaluations", "generations"}
+    unknown = sorted(set(settings) - fields)
+    if unknown:
+        raise ValueError(f"unknown GARL setting {', '.join(unknown)}; the settings are {', '.join(sorted(fields))}")
+    return dataclasses.replace(GARLConfig(population=POPULATION, children=CHILDREN, generations=10_000,
+                                          n_starts=TRAIN_STARTS, max_steps=TRAIN_STEPS, max_evaluations=BUDGET),
+                               **settings)
 
 
-def run_garl(kind: str, *, runs: int, seed: int, stream: int, first_run: int, jobs) -> PolicyRecords:
-    """Runs ``first_run ..`` of GARL with ``kind`` policies (module docstring)."""
+def run_garl(kind: str, *, runs: int, seed: int, stream: int, first_run: int, jobs, config: GARLConfig | None = None,
+             states: int | None = None) -> PolicyRecords:
+    """Runs ``first_run ..`` of GARL with ``kind`` policies and ``config`` (default :func:`garl_config`).
+
+    ``states``: the stream of the runs' training states (default ``stream``: each Table 4.1 condition draws its
+    own); ``garl-settings`` gives all its cells one, so that run ``r`` of every cell, and of its CMA-ES rows,
+    trains on the same states and the cells differ by their settings alone.
+    """
+    config = garl_config() if config is None else config
+    states = stream if states is None else states
     genomes, evals, fitness, cpu = [], [], [], []
     for r in range(first_run, first_run + runs):
         t0 = time.process_time()
-        result = garl(_landscape(seed, stream, r, jobs), kind, garl_config(), seed=seed, stream=stream + r)
+        result = garl(_landscape(seed, states, r, jobs, config.n_starts), kind, config, seed=seed, stream=stream + r)
         genomes.append(result.best)
         evals.append(result.evaluations)
         fitness.append(result.best_fitness)
@@ -161,8 +181,10 @@ def run_garl(kind: str, *, runs: int, seed: int, stream: int, first_run: int, jo
     return _records(f"GARL {kind.upper()}", kind, genomes, evals, fitness, cpu, seed, first_run, jobs)
 
 
-def run_cmaes(kind: str, *, runs: int, seed: int, stream: int, first_run: int, jobs) -> PolicyRecords:
-    """CMA-ES (``cma``) on the same vectors, fitness, training states and episode budget as :func:`run_garl`."""
+def run_cmaes(kind: str, *, runs: int, seed: int, stream: int, first_run: int, jobs,
+              states: int | None = None) -> PolicyRecords:
+    """CMA-ES (``cma``) on the same vectors, fitness and episode budget as :func:`run_garl`, training states from
+    the stream ``states`` (default ``stream``, as in :func:`run_garl`)."""
     try:
         import cma
     except ImportError:  # pragma: no cover - an optional extra
@@ -171,7 +193,7 @@ def run_cmaes(kind: str, *, runs: int, seed: int, stream: int, first_run: int, j
     genomes, evals, fitness, cpu = [], [], [], []
     for r in range(first_run, first_run + runs):
         t0 = time.process_time()
-        landscape = _landscape(seed, stream, r, jobs)
+        landscape = _landscape(seed, stream if states is None else states, r, jobs)
         starts = landscape.draw_starts(TRAIN_STARTS, None)
         rng = np.random.default_rng([seed, stream, r])
         es = cma.CMAEvolutionStrategy(rng.uniform(-1, 1, size), 0.5,
@@ -286,8 +308,55 @@ def conditions():
     }
 
 
+# ---------------------------------------------------------------------- garl-settings: GARL's settings at one budget
+
+SETTINGS_STUDY = "garl-settings"
+FAMILIES = ((POPULATION, CHILDREN), (20, 2), (20, 1))
+"""(N_c, children a family): Table 4.1's, and a smaller population, which runs more generations in the same
+budget (50/2: about 9 generations of 1,500 episodes; 20/2: about 24; 20/1: about 24, each child evaluated twice
+when it is mutated)."""
+MUTATION_BASES = (MUTATION_BASE, 1.0)
+"""Eq. (4.7)'s largest rate: the text's 0.1, and 1 (every child but its family's best mutated)."""
+MUTATION_SIZES = (MUTATION_SIZE, 0.5, 2.0)
+"""The CBP mutation ``k·(1 + u)``, ``u`` uniform in ``±size``: §4.1.4's ±5 %; ±50 %, which moves far but keeps
+the sign; ±200 %, whose factor ``1 + u`` is negative a quarter of the time, so a coefficient can change sign."""
+
+
+CHOSEN: dict[str, dict] = {}
+"""Each policy's chosen cell of :func:`settings_grid`: the best mean at seed 1 (not Table 4.1's seed 0)."""
+
+
+def settings_grid() -> list[dict]:
+    """Every cell of ``garl-settings``: family × Eq. (4.7)'s base × mutation size, Table 4.1's GARL first."""
+    return [{"population": n_c, "children": children, "mutation_base": base, "mutation_size": size}
+            for n_c, children in FAMILIES for base in MUTATION_BASES for size in MUTATION_SIZES]
+
+
+def setting_label(kind: str, settings: dict) -> str:
+    """A cell's row label, e.g. ``LCBP N_c 20, 1 child, r_m ≤ 1, ±200 %``."""
+    config = garl_config(**settings)
+    children = f"{config.children} child" + ("ren" if config.children > 1 else "")
+    return (f"{kind.upper()} N_c {config.population}, {children}, r_m ≤ {config.mutation_base:g}, "
+            f"±{100 * config.mutation_size:g} %")
+
+
+def settings_conditions():
+    """GARL LCBP and PCBP in every cell of :func:`settings_grid`, then CMA-ES, all on one stream of training
+    states (:func:`run_garl`), so that the cells of a run differ by their settings alone."""
+    states = condition_stream(SETTINGS_STUDY, "training states")
+    out = {}
+    for kind in ("lcbp", "pcbp"):
+        for settings in settings_grid():
+            out[setting_label(kind, settings)] = partial(run_garl, kind, config=garl_config(**settings), states=states)
+        out[f"CMA-ES {kind.upper()}"] = partial(run_cmaes, kind, states=states)
+    return out
+
+
 STUDIES = {STUDY: Study(STUDY, "GARL LCBP/PCBP, CMA-ES, AC(λ) and a saturated LQR, each tested on the same 100 "
-                        "random start states for 5,000 steps", conditions)}
+                        "random start states for 5,000 steps", conditions),
+           SETTINGS_STUDY: Study(SETTINGS_STUDY, "GARL LCBP/PCBP over a grid of family sizes and mutation settings "
+                                 "at Table 4.1's budget, beside CMA-ES on the same training states",
+                                 settings_conditions, default_runs=SETTINGS_RUNS)}
 
 # ---------------------------------------------------------------------- summaries
 
@@ -301,8 +370,8 @@ def _stats(balanced: np.ndarray) -> dict[str, tuple[float, float]]:
 PAPER_ROW = {"LCBP": "LCBP", "PCBP": "PCBP", "AC(λ)": "AC"}
 
 
-def _summarize_table(results, exp) -> list[Record]:
-    study = results[STUDY]
+def _balanced_records(exp, study) -> list[Record]:
+    """Best, worst, mean (± std) and std of the test states balanced, and the training episodes, of each row."""
     records = []
     for label, rec in study.items():
         paper = PAPER.get(PAPER_ROW.get(label, ""))
@@ -311,10 +380,44 @@ def _summarize_table(results, exp) -> list[Record]:
                                   spread, len(rec.run_index), paper[i] if paper else None))
         records.append(Record(exp.id, label, "training episodes", "episode evaluations per run",
                               *mean_std(rec.evaluations), len(rec.run_index)))
+    return records
+
+
+def _summarize_table(results, exp) -> list[Record]:
+    records = _balanced_records(exp, results[STUDY])
     for i, column in enumerate(COLUMNS):
         records.append(Record(exp.id, "GA-100 (Whitley et al.)", column, "start states balanced (of 100, 5,000 steps)",
                               math.nan, math.nan, 0, PAPER["GA-100"][i]))
     return records
+
+
+def _summarize_settings(results, exp) -> list[Record]:
+    return _balanced_records(exp, results[SETTINGS_STUDY])
+
+
+def _settings_details(results) -> str:
+    """The grid as one table a policy: families down, (Eq. 4.7's base, mutation size) across, mean ± std of the
+    test states balanced, CMA-ES on the same training states below; the cell :data:`CHOSEN` marked."""
+    study = results[SETTINGS_STUDY]
+    mutations = [(base, size) for base in MUTATION_BASES for size in MUTATION_SIZES]
+    lines = []
+    for kind in ("lcbp", "pcbp"):
+        cma = study[f"CMA-ES {kind.upper()}"].balanced
+        lines += [f"## {kind.upper()}: mean ± std of the test states balanced (of 100), "
+                  f"{len(cma)} runs", "",
+                  "| N_c, children | " + " | ".join(f"r_m ≤ {b:g}, ±{100 * s:g} %" for b, s in mutations) + " |",
+                  "|---" * (len(mutations) + 1) + "|"]
+        for n_c, children in FAMILIES:
+            cells = []
+            for base, size in mutations:
+                settings = {"population": n_c, "children": children, "mutation_base": base, "mutation_size": size}
+                mean, std = mean_std(study[setting_label(kind, settings)].balanced)
+                mark = " (chosen)" if settings == CHOSEN.get(kind) else ""
+                cells.append(f"{mean:.1f} ± {std:.1f}{mark}")
+            lines.append(f"| {n_c}, {children} | " + " | ".join(cells) + " |")
+        mean, std = mean_std(cma)
+        lines += ["", f"CMA-ES {kind.upper()} (same training states and budget): {mean:.1f} ± {std:.1f}.", ""]
+    return "\n".join(lines)
 
 
 DEMO_START = np.array([1.0, 0.0, 0.1, 0.0])
@@ -391,6 +494,14 @@ NOTES = (
     "standard deviation. See amrls/experiments/garl.py and docs/evolution.md."
 )
 
+SETTINGS_NOTES = (
+    f"Table 4.1's protocol and budget ({BUDGET:,} episode evaluations a run, {TRAIN_STARTS} training states, "
+    f"episodes cut at {TRAIN_STEPS:,} steps, the same {N_TEST} test states), GARL's family (N_c, children), "
+    "Eq. (4.7)'s largest mutation rate and the CBP mutation's size varied; every cell and CMA-ES train run r on "
+    "the same states. The chosen cells (marked) were picked as the best mean of each policy at seed 1, never at "
+    "the seed Table 4.1 reports (0). See docs/evolution.md, 'Closing the gap to CMA-ES'."
+)
+
 EXPERIMENTS = [
     Experiment("table-4.1", "Start states balanced out of 100 random ones, 5,000 steps: GARL LCBP/PCBP, CMA-ES, "
                "AC(λ), LQR", "§4.2.1, Table 4.1", (STUDY,), _summarize_table, notes=NOTES),
@@ -398,4 +509,7 @@ EXPERIMENTS = [
                _summarize_trajectory("LCBP"), _trajectory_figure("LCBP", "4.5"), notes=NOTES),
     Experiment("figure-4.6", "State trajectories of a learned PCBP controller", "§4.2.1, Figure 4.6", (STUDY,),
                _summarize_trajectory("PCBP"), _trajectory_figure("PCBP", "4.6"), notes=NOTES),
+    Experiment("garl-settings", "GARL's family size and mutation against CMA-ES at Table 4.1's budget: start states "
+               "balanced out of 100", "§4.1.3–4.1.4, §4.2.1 (Table 4.1's protocol)", (SETTINGS_STUDY,),
+               _summarize_settings, notes=SETTINGS_NOTES, details=_settings_details),
 ]
