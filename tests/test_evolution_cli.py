@@ -78,10 +78,36 @@ def test_table_4_1_at_a_few_runs(monkeypatch, tmp_path):
     written = reproduce(["table-4.1", "figure-4.5"], runs=2, seed=1, out=tmp_path)
     records, figures = written["table-4.1"]
     rows = {(r.row, r.column): r for r in records}
-    for label in ("LCBP", "PCBP", "CMA-ES LCBP", "CMA-ES PCBP", "AC(λ)", "LQR (±10 N)", "LQR gain as LCBP"):
+    chosen = [G.chosen_label(kind) for kind in ("lcbp", "pcbp")]
+    assert chosen[0] == "GARL LCBP (N_c 20, 1 child, r_m ≤ 1, ±200 %)"
+    for label in ("LCBP", "PCBP", *chosen, "CMA-ES LCBP", "CMA-ES PCBP", "AC(λ)", "LQR (±10 N)", "LQR gain as LCBP"):
         assert all((label, c) in rows for c in G.COLUMNS)
         assert rows[(label, "Best")].mean >= rows[(label, "Worst")].mean
     assert rows[("LQR (±10 N)", "Mean")].mean > 30  # a saturated LQR holds many of the test states
     assert rows[("LCBP", "Mean")].paper == 50.1 and rows[("GA-100 (Whitley et al.)", "Mean")].paper == 47.5
     assert rows[("LCBP", "training episodes")].mean >= 300
     assert (tmp_path / "figure-4.5" / "figure-4.5.png").is_file()
+
+
+def test_garl_settings_at_two_runs_reports_every_cell(monkeypatch, tmp_path):
+    from amrls.experiments import reproduce
+    from amrls.experiments import garl as G
+
+    monkeypatch.setattr(G, "BUDGET", 300)
+    monkeypatch.setattr(G, "TRAIN_STEPS", 1000)
+    records, _ = reproduce(["garl-settings"], runs=2, seed=1, out=tmp_path)["garl-settings"]
+    rows = {(r.row, r.column): r for r in records}
+    grid = G.settings_grid()
+    assert len(grid) == 18 and grid[0] == {"population": 50, "children": 2, "mutation_base": 0.1, "mutation_size": 0.05}
+    for kind in ("lcbp", "pcbp"):
+        assert G.CHOSEN[kind] in grid
+        for label in [G.setting_label(kind, s) for s in grid] + [f"CMA-ES {kind.upper()}"]:
+            assert all((label, c) in rows for c in G.COLUMNS) and rows[(label, "Mean")].runs == 2
+            assert 0 <= rows[(label, "Worst")].mean <= rows[(label, "Mean")].mean <= rows[(label, "Best")].mean <= 100
+            assert rows[(label, "training episodes")].mean >= 300
+    report = (tmp_path / "garl-settings" / "report.md").read_text()
+    assert report.count("(chosen)") == 2 and "## LCBP" in report and "## PCBP" in report
+    assert sum(line.startswith("| 20, 1 |") for line in report.splitlines()) == 2  # one grid a policy, every family
+    # one stream of training states for the whole study: run r of every cell trains where CMA-ES's run r does
+    conditions = G.settings_conditions()
+    assert len({c.keywords["states"] for c in conditions.values()}) == 1

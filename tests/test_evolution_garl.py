@@ -161,3 +161,64 @@ def test_garl_runs_do_not_depend_on_jobs():
     assert runs[0].history == runs[1].history
     other = garl(TaskLandscape("cartpole", start_ranges=ranges), "ebp", config, seed=10, stream=2)
     assert not np.array_equal(other.population, runs[0].population)
+
+
+def test_cbp_mutation_larger_than_100_percent_can_flip_a_sign():
+    # garl-settings' ±200 %: the factor 1 + u, u uniform in ±2, is negative with probability 1/4; ±50 % never flips
+    rng = np.random.default_rng(5)
+    flips = {}
+    for size in (0.5, 2.0):
+        signs = []
+        for _ in range(4000):
+            genome = np.array([1.0])
+            cbp_mutate(genome, rng, size)
+            signs.append(genome[0] < 0)
+        flips[size] = np.mean(signs)
+    assert flips[0.5] == 0.0
+    assert flips[2.0] == pytest.approx(0.25, abs=0.03)
+
+
+def test_a_settings_cell_reaches_garl():
+    from amrls.evolution.garl import generation_rng, initial_population
+    from amrls.experiments import garl as G
+
+    config = G.garl_config(population=20, children=1, mutation_base=1.0, mutation_size=2.0)
+    assert (config.population, config.children, config.mutation_base, config.mutation_size) == (20, 1, 1.0, 2.0)
+    assert (config.max_evaluations, config.n_starts, config.max_steps) == (G.BUDGET, G.TRAIN_STARTS, G.TRAIN_STEPS)
+    landscape = G._landscape(1, 7, 0, 1)
+    initial = initial_population("lcbp", landscape, config, generation_rng(1, 3, 0))
+    genes = []
+    for base in (0.0, 1.0):  # with no mutation, every gene stays one of its position's initial values
+        result = garl(landscape, "lcbp", G.garl_config(population=20, children=1, mutation_base=base,
+                                                       mutation_size=2.0, max_steps=300), seed=1, stream=3)
+        # N_c = 20 reach the loop as 10 families of one child; Eq. (4.7) with one child is its base, so at base 1
+        # every child is mutated and evaluated a second time, at base 0 none is
+        assert result.evaluations == 20 * 3 + result.generations * 10 * 3 * (1 + int(base))
+        genes.append(np.mean([(result.population[:, j, None] == initial[None, :, j]).any(axis=1).mean()
+                              for j in range(4)]))
+    assert genes[0] == 1.0
+    assert genes[1] < 0.8  # Eq. (4.7)'s rate at 1: the mutated coefficients replace many of the initial ones
+
+
+def test_settings_are_checked_and_the_budget_is_not_one():
+    from amrls.experiments import garl as G
+
+    for bad in ({"mutation_rate": 1.0}, {"max_evaluations": 3000}):
+        with pytest.raises(ValueError, match="unknown GARL setting") as info:
+            G.garl_config(**bad)
+        assert "\n" not in str(info.value)
+    with pytest.raises(ValueError, match="mutation_size"):
+        G.garl_config(mutation_size=-1.0)
+    longer = G._landscape(0, 5, 2, 1, n_starts=5).draw_starts(5, None)
+    assert np.array_equal(longer[:3], G._landscape(0, 5, 2, 1).draw_starts(3, None))  # nested training states
+
+
+def test_init_scale_cannot_change_a_cbp_run():
+    # sign(k·s) and sign(PCBP) ignore a common factor of k, the ±5 % mutation is relative and crossover moves
+    # values: scaling the initial range by 4 (a power of two, so exactly) scales every genome and changes nothing
+    landscape = TaskLandscape("cartpole", start_ranges=((-1, -1, -0.1, -1), (1, 1, 0.1, 1)))
+    for kind in ("lcbp", "pcbp"):
+        runs = [garl(landscape, kind, GARLConfig(population=10, children=2, generations=5, max_steps=400,
+                                                 n_starts=2, init_scale=scale), seed=2) for scale in (1.0, 4.0)]
+        assert np.array_equal(4.0 * runs[0].population, runs[1].population)
+        assert runs[0].history == runs[1].history

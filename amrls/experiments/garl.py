@@ -14,11 +14,15 @@ Protocol (ours where the text is silent; every method the same):
   :data:`POPULATION`, :data:`CHILDREN` children a family, the fitness of
   Eq. (4.10) averaged over :data:`TRAIN_STARTS` training start states drawn
   (per run, once) from the same ranges as the test states but from the run's
-  own stream, episodes cut at 5,000 steps (Eq. 4.10's success at 5,000, not
-  100,000, to fit the budget), until :data:`BUDGET` episode evaluations.
-* **CMA-ES** (``cma``): the same LCBP/PCBP vectors, the same fitness, the same
-  training states and the same number of episode evaluations; x0 uniform in
-  ±1 (GARL's initial range), σ0 = 0.5, cma's default population.
+  own stream, episodes cut at :data:`TRAIN_STEPS` steps (Eq. 4.10's success
+  there, not at 100,000, to fit the budget), until :data:`BUDGET` episode
+  evaluations. Two more rows, ``GARL LCBP (…)`` and ``GARL PCBP (…)``, run
+  the same loop with the family size and mutation of :data:`CHOSEN`, chosen
+  on the ``garl-settings`` grid at seed 1 (below).
+* **CMA-ES** (``cma``): the same LCBP/PCBP vectors, the same fitness, training
+  states drawn the same way (each Table 4.1 condition from its own stream)
+  and the same number of episode evaluations; x0 uniform in ±1 (GARL's
+  initial range), σ0 = 0.5, cma's default population.
 * **AC(λ)**: the cart-pole AC(λ) of Table 5.9 (``barto_ac``, pole.c's constants,
   λ = 0.7, Barto's boxes; from the zero state until 100,000 balanced steps or
   1,000 failures), its actor then tested greedily (push right iff w > 0).
@@ -30,6 +34,11 @@ Protocol (ours where the text is silent; every method the same):
 
 The dissertation's rows (AC 30.7 and GA-100 47.5 are Whitley et al.'s, LCBP
 50.1, PCBP 61.4) are printed beside ours.
+
+``garl-settings`` (issue #11): at the same budget, GARL LCBP and PCBP over a
+grid of family sizes (N_c, children), Eq. (4.7)'s largest rate and the CBP
+mutation's size (:func:`settings_grid`), every cell and CMA-ES training run
+``r`` on the same states, so that cells differ by their settings alone.
 """
 
 from __future__ import annotations
@@ -300,6 +309,7 @@ def conditions():
     return {
         "LCBP": partial(run_garl, "lcbp"),
         "PCBP": partial(run_garl, "pcbp"),
+        **{chosen_label(kind): partial(run_garl, kind, config=garl_config(**CHOSEN[kind])) for kind in CHOSEN},
         "CMA-ES LCBP": partial(run_cmaes, "lcbp"),
         "CMA-ES PCBP": partial(run_cmaes, "pcbp"),
         "AC(λ)": run_ac,
@@ -322,8 +332,13 @@ MUTATION_SIZES = (MUTATION_SIZE, 0.5, 2.0)
 the sign; ±200 %, whose factor ``1 + u`` is negative a quarter of the time, so a coefficient can change sign."""
 
 
-CHOSEN: dict[str, dict] = {}
-"""Each policy's chosen cell of :func:`settings_grid`: the best mean at seed 1 (not Table 4.1's seed 0)."""
+CHOSEN: dict[str, dict] = {
+    "lcbp": {"population": 20, "children": 1, "mutation_base": 1.0, "mutation_size": 2.0},
+    "pcbp": {"population": 50, "children": 2, "mutation_base": 0.1, "mutation_size": 0.5},
+}
+"""Each policy's chosen cell of :func:`settings_grid`: the best mean of the grid at seed 1, 50 runs (``amrls
+reproduce garl-settings --seed 1``: LCBP 63.5 ± 26.5, CMA-ES 58.3; PCBP 37.1 ± 26.9, CMA-ES 7.9), never
+Table 4.1's seed 0; Table 4.1 reports them at seed 0 beside the text's settings."""
 
 
 def settings_grid() -> list[dict]:
@@ -338,6 +353,11 @@ def setting_label(kind: str, settings: dict) -> str:
     children = f"{config.children} child" + ("ren" if config.children > 1 else "")
     return (f"{kind.upper()} N_c {config.population}, {children}, r_m ≤ {config.mutation_base:g}, "
             f"±{100 * config.mutation_size:g} %")
+
+
+def chosen_label(kind: str) -> str:
+    """Table 4.1's row of ``kind``'s chosen settings, e.g. ``GARL LCBP (N_c 20, 1 child, r_m ≤ 1, ±200 %)``."""
+    return f"GARL {kind.upper()} ({setting_label(kind, CHOSEN[kind]).split(' ', 1)[1]})"
 
 
 def settings_conditions():
@@ -488,10 +508,14 @@ NOTES = (
     f"every method and run), {TEST_STEPS:,} steps each. GARL: N_c = {POPULATION}, {CHILDREN} children a family, "
     f"Eq. (4.10) fitness over {TRAIN_STARTS} training start states from the same ranges, episodes cut at "
     f"{TRAIN_STEPS:,} steps, {BUDGET:,} episode evaluations a run (a budget that fits 50 runs of every row in "
-    "minutes); CMA-ES the same vectors, fitness, states and budget; AC(λ) = Table 5.9's barto_ac (zero start, "
-    "until 100,000 steps or 1,000 failures), tested greedily; LQR: control.lqr of the linearised cart-pole, "
-    "Q = I, R = 1, force clipped to ±10 N. 'Best'/'Worst' are the max/min over the runs; 'Std' the population "
-    "standard deviation. See amrls/experiments/garl.py and docs/evolution.md."
+    "minutes); CMA-ES the same vectors, fitness and budget, training states drawn the same way; AC(λ) = Table "
+    "5.9's barto_ac (zero start, until 100,000 steps or 1,000 failures), tested greedily; LQR: control.lqr of the "
+    "linearised cart-pole, "
+    "Q = I, R = 1, force clipped to ±10 N. The 'GARL LCBP (…)' and 'GARL PCBP (…)' rows are the same GARL with "
+    "the family (N_c, children), Eq. (4.7)'s largest rate r_m and the CBP mutation's size in their labels instead "
+    f"of the text's ({POPULATION}, {CHILDREN}, {MUTATION_BASE:g}, ±{100 * MUTATION_SIZE:g} %), each chosen as the "
+    "best of the garl-settings grid at seed 1, not at the seed reported here. 'Best'/'Worst' are the max/min over "
+    "the runs; 'Std' the population standard deviation. See amrls/experiments/garl.py and docs/evolution.md."
 )
 
 SETTINGS_NOTES = (
