@@ -107,6 +107,7 @@ def test_garl_settings_at_two_runs_reports_every_cell(monkeypatch, tmp_path):
             assert rows[(label, "training episodes")].mean >= 300
     report = (tmp_path / "garl-settings" / "report.md").read_text()
     assert report.count("(chosen)") == 2 and "## LCBP" in report and "## PCBP" in report
+    assert report.count("- the chosen cell − CMA-ES: ") == 2  # the gap, paired by run
     assert sum(line.startswith("| 20, 1 |") for line in report.splitlines()) == 2  # one grid a policy, every family
     # one stream of training states for the whole study: run r of every cell trains where CMA-ES's run r does
     conditions = G.settings_conditions()

@@ -341,10 +341,19 @@ reproduce garl-settings --seed 1``: LCBP 63.5 ± 26.5, CMA-ES 58.3; PCBP 37.1 ±
 Table 4.1's seed 0; Table 4.1 reports them at seed 0 beside the text's settings."""
 
 
+MUTATIONS = tuple((base, size) for base in MUTATION_BASES for size in MUTATION_SIZES)
+"""(Eq. 4.7's base, mutation size) pairs, the text's first: the grid's columns."""
+
+
+def settings_cell(family: tuple[int, int], mutation: tuple[float, float]) -> dict:
+    """The settings (:class:`GARLConfig` fields) of family ``(N_c, children)`` and mutation ``(base, size)``."""
+    (n_c, children), (base, size) = family, mutation
+    return {"population": n_c, "children": children, "mutation_base": base, "mutation_size": size}
+
+
 def settings_grid() -> list[dict]:
     """Every cell of ``garl-settings``: family × Eq. (4.7)'s base × mutation size, Table 4.1's GARL first."""
-    return [{"population": n_c, "children": children, "mutation_base": base, "mutation_size": size}
-            for n_c, children in FAMILIES for base in MUTATION_BASES for size in MUTATION_SIZES]
+    return [settings_cell(family, mutation) for family in FAMILIES for mutation in MUTATIONS]
 
 
 def setting_label(kind: str, settings: dict) -> str:
@@ -419,25 +428,39 @@ def _settings_details(results) -> str:
     """The grid as one table a policy: families down, (Eq. 4.7's base, mutation size) across, mean ± std of the
     test states balanced, CMA-ES on the same training states below; the cell :data:`CHOSEN` marked."""
     study = results[SETTINGS_STUDY]
-    mutations = [(base, size) for base in MUTATION_BASES for size in MUTATION_SIZES]
     lines = []
     for kind in ("lcbp", "pcbp"):
         cma = study[f"CMA-ES {kind.upper()}"].balanced
         lines += [f"## {kind.upper()}: mean ± std of the test states balanced (of 100), "
                   f"{len(cma)} runs", "",
-                  "| N_c, children | " + " | ".join(f"r_m ≤ {b:g}, ±{100 * s:g} %" for b, s in mutations) + " |",
-                  "|---" * (len(mutations) + 1) + "|"]
-        for n_c, children in FAMILIES:
+                  "| N_c, children | " + " | ".join(f"r_m ≤ {b:g}, ±{100 * s:g} %" for b, s in MUTATIONS) + " |",
+                  "|---" * (len(MUTATIONS) + 1) + "|"]
+        for family in FAMILIES:
             cells = []
-            for base, size in mutations:
-                settings = {"population": n_c, "children": children, "mutation_base": base, "mutation_size": size}
+            for mutation in MUTATIONS:
+                settings = settings_cell(family, mutation)
                 mean, std = mean_std(study[setting_label(kind, settings)].balanced)
                 mark = " (chosen)" if settings == CHOSEN.get(kind) else ""
                 cells.append(f"{mean:.1f} ± {std:.1f}{mark}")
-            lines.append(f"| {n_c}, {children} | " + " | ".join(cells) + " |")
+            lines.append(f"| {family[0]}, {family[1]} | " + " | ".join(cells) + " |")
         mean, std = mean_std(cma)
-        lines += ["", f"CMA-ES {kind.upper()} (same training states and budget): {mean:.1f} ± {std:.1f}.", ""]
+        lines += ["", f"CMA-ES {kind.upper()} (same training states and budget): {mean:.1f} ± {std:.1f}. "
+                  "Differences paired by run (the same training states), ± their standard error:", ""]
+        text = study[setting_label(kind, settings_grid()[0])].balanced
+        pairs = [("the text's settings − CMA-ES", text, cma)]
+        if kind in CHOSEN:
+            chosen = study[setting_label(kind, CHOSEN[kind])].balanced
+            pairs += [("the chosen cell − CMA-ES", chosen, cma), ("the chosen cell − the text's settings", chosen, text)]
+        lines += [f"- {name}: {_paired(a, b)}" for name, a, b in pairs] + [""]
     return "\n".join(lines)
+
+
+def _paired(a: np.ndarray, b: np.ndarray) -> str:
+    """The mean of the run-by-run differences ``a − b`` ± its standard error (ddof 1; none from one run)."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    if len(d) < 2:
+        return f"{d.mean():+.1f}"
+    return f"{d.mean():+.1f} ± {d.std(ddof=1) / math.sqrt(len(d)):.1f}"
 
 
 DEMO_START = np.array([1.0, 0.0, 0.1, 0.0])
@@ -534,6 +557,7 @@ EXPERIMENTS = [
     Experiment("figure-4.6", "State trajectories of a learned PCBP controller", "§4.2.1, Figure 4.6", (STUDY,),
                _summarize_trajectory("PCBP"), _trajectory_figure("PCBP", "4.6"), notes=NOTES),
     Experiment("garl-settings", "GARL's family size and mutation against CMA-ES at Table 4.1's budget: start states "
-               "balanced out of 100", "§4.1.3–4.1.4, §4.2.1 (Table 4.1's protocol)", (SETTINGS_STUDY,),
-               _summarize_settings, notes=SETTINGS_NOTES, details=_settings_details),
+               "balanced out of 100", "§4.1.3–4.1.4, on Table 4.1's protocol (§4.2.1)", (SETTINGS_STUDY,),
+               _summarize_settings, notes=SETTINGS_NOTES, details=_settings_details,
+               in_all=False),  # not a table of the dissertation: `reproduce garl-settings` on its own
 ]
