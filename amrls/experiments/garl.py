@@ -323,10 +323,11 @@ def conditions():
 SETTINGS_STUDY = "garl-settings"
 FAMILIES = ((POPULATION, CHILDREN), (20, 2), (20, 1))
 """(N_c, children a family): Table 4.1's, and a smaller population, which runs more generations in the same
-budget (50/2: about 9 generations of 1,500 episodes; 20/2: about 24; 20/1: about 24, each child evaluated twice
-when it is mutated)."""
+budget: generations of 1,500 episodes at Eq. (4.7)'s base 0.1 / 1, 50/2 9 / 6, 20/2 23 / 15, 20/1 45 / 24 (a
+mutated child is evaluated twice: once for Eq. 4.7, once mutated)."""
 MUTATION_BASES = (MUTATION_BASE, 1.0)
-"""Eq. (4.7)'s largest rate: the text's 0.1, and 1 (every child but its family's best mutated)."""
+"""Eq. (4.7)'s largest rate: the text's 0.1, and 1 (then every child below its family's best child, and a
+family's only child, is mutated)."""
 MUTATION_SIZES = (MUTATION_SIZE, 0.5, 2.0)
 """The CBP mutation ``k·(1 + u)``, ``u`` uniform in ``±size``: §4.1.4's ±5 %; ±50 %, which moves far but keeps
 the sign; ±200 %, whose factor ``1 + u`` is negative a quarter of the time, so a coefficient can change sign."""
@@ -533,8 +534,8 @@ NOTES = (
     f"{TRAIN_STEPS:,} steps, {BUDGET:,} episode evaluations a run (a budget that fits 50 runs of every row in "
     "minutes); CMA-ES the same vectors, fitness and budget, training states drawn the same way; AC(λ) = Table "
     "5.9's barto_ac (zero start, until 100,000 steps or 1,000 failures), tested greedily; LQR: control.lqr of the "
-    "linearised cart-pole, "
-    "Q = I, R = 1, force clipped to ±10 N. The 'GARL LCBP (…)' and 'GARL PCBP (…)' rows are the same GARL with "
+    "linearised cart-pole, Q = I, R = 1, force clipped to ±10 N. The 'GARL LCBP (…)' and 'GARL PCBP (…)' rows "
+    "are the same GARL with "
     "the family (N_c, children), Eq. (4.7)'s largest rate r_m and the CBP mutation's size in their labels instead "
     f"of the text's ({POPULATION}, {CHILDREN}, {MUTATION_BASE:g}, ±{100 * MUTATION_SIZE:g} %), each chosen as the "
     "best of the garl-settings grid at seed 1, not at the seed reported here. 'Best'/'Worst' are the max/min over "
