@@ -14,11 +14,15 @@ Protocol (ours where the text is silent; every method the same):
   :data:`POPULATION`, :data:`CHILDREN` children a family, the fitness of
   Eq. (4.10) averaged over :data:`TRAIN_STARTS` training start states drawn
   (per run, once) from the same ranges as the test states but from the run's
-  own stream, episodes cut at 5,000 steps (Eq. 4.10's success at 5,000, not
-  100,000, to fit the budget), until :data:`BUDGET` episode evaluations.
-* **CMA-ES** (``cma``): the same LCBP/PCBP vectors, the same fitness, the same
-  training states and the same number of episode evaluations; x0 uniform in
-  ±1 (GARL's initial range), σ0 = 0.5, cma's default population.
+  own stream, episodes cut at :data:`TRAIN_STEPS` steps (Eq. 4.10's success
+  there, not at 100,000, to fit the budget), until :data:`BUDGET` episode
+  evaluations. Two more rows, ``GARL LCBP (…)`` and ``GARL PCBP (…)``, run
+  the same loop with the family size and mutation of :data:`CHOSEN`, chosen
+  on the ``garl-settings`` grid at seed 1 (below).
+* **CMA-ES** (``cma``): the same LCBP/PCBP vectors, the same fitness, training
+  states drawn the same way (each Table 4.1 condition from its own stream)
+  and the same number of episode evaluations; x0 uniform in ±1 (GARL's
+  initial range), σ0 = 0.5, cma's default population.
 * **AC(λ)**: the cart-pole AC(λ) of Table 5.9 (``barto_ac``, pole.c's constants,
   λ = 0.7, Barto's boxes; from the zero state until 100,000 balanced steps or
   1,000 failures), its actor then tested greedily (push right iff w > 0).
@@ -30,10 +34,16 @@ Protocol (ours where the text is silent; every method the same):
 
 The dissertation's rows (AC 30.7 and GA-100 47.5 are Whitley et al.'s, LCBP
 50.1, PCBP 61.4) are printed beside ours.
+
+``garl-settings`` (issue #11): at the same budget, GARL LCBP and PCBP over a
+grid of family sizes (N_c, children), Eq. (4.7)'s largest rate and the CBP
+mutation's size (:func:`settings_grid`), every cell and CMA-ES training run
+``r`` on the same states, so that cells differ by their settings alone.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -48,7 +58,8 @@ from amrls.envs import get_task
 from amrls.envs.protocol import step_once
 from amrls.evolution.evaluate import evaluate_population
 from amrls.evolution.garl import GARLConfig, TaskLandscape, garl
-from amrls.evolution.policies import BOXES, kind_code, n_terms, policy_action
+from amrls.evolution.operators import MUTATION_BASE, MUTATION_SIZE
+from amrls.evolution.policies import kind_code, n_terms, policy_action
 from amrls.experiments import plotting as _plotting  # noqa: F401  (selects the Agg backend)
 from amrls.experiments.base import Experiment, Record, Study, condition_stream, mean_std
 
@@ -60,6 +71,8 @@ N_TEST, TEST_STEPS = 100, 5_000
 POPULATION, CHILDREN, TRAIN_STARTS, TRAIN_STEPS = 50, 2, 3, 2_500
 BUDGET = 1_500
 """Episode evaluations per training run (GARL stops at the first generation that reaches it)."""
+SETTINGS_RUNS = 50
+"""garl-settings' default runs per cell."""
 LQR_Q, LQR_R = np.eye(4), np.eye(1)
 PAPER = {"AC": (60, 11, 30.7, 11.6), "GA-100": (71, 4, 47.5, 14.2), "LCBP": (56, 44, 50.1, 3.9),
          "PCBP": (71, 51, 61.4, 5.2)}
@@ -124,11 +137,12 @@ def _records(method, kind, genomes, evaluations, fitness, cpu, seed, first_run, 
                          np.arange(first_run, first_run + runs))
 
 
-def _landscape(seed: int, stream: int, run: int, jobs) -> TaskLandscape:
-    """Run ``run``'s training landscape: Eq. (4.10) over its own training start states."""
+def _landscape(seed: int, stream: int, run: int, jobs, n_starts: int = TRAIN_STARTS) -> TaskLandscape:
+    """Run ``run``'s training landscape: Eq. (4.10) over its own ``n_starts`` training start states (the first
+    states of a longer draw are those of a shorter one)."""
     rng = np.random.default_rng([seed, stream, run, 1])
     low, high = TEST_RANGES
-    starts = low + (high - low) * rng.random((TRAIN_STARTS, 4))
+    starts = low + (high - low) * rng.random((n_starts, 4))
     return _FixedStarts(_task(), starts, jobs=jobs)
 
 
@@ -143,17 +157,32 @@ class _FixedStarts(TaskLandscape):
         return self._starts[:n]
 
 
-def garl_config() -> GARLConfig:
-    return GARLConfig(population=POPULATION, children=CHILDREN, generations=10_000, n_starts=TRAIN_STARTS,
-                      max_steps=TRAIN_STEPS, max_evaluations=BUDGET)
+def garl_config(**settings) -> GARLConfig:
+    """Table 4.1's GARL (module docstring), any :class:`GARLConfig` field replaced by ``settings`` (the cells of
+    ``garl-settings``); ``settings`` may not replace the budget, which is what the comparison holds fixed."""
+    fields = {f.name for f in dataclasses.fields(GARLConfig)} - {"max_evaluations", "generations"}
+    unknown = sorted(set(settings) - fields)
+    if unknown:
+        raise ValueError(f"unknown GARL setting {', '.join(unknown)}; the settings are {', '.join(sorted(fields))}")
+    return dataclasses.replace(GARLConfig(population=POPULATION, children=CHILDREN, generations=10_000,
+                                          n_starts=TRAIN_STARTS, max_steps=TRAIN_STEPS, max_evaluations=BUDGET),
+                               **settings)
 
 
-def run_garl(kind: str, *, runs: int, seed: int, stream: int, first_run: int, jobs) -> PolicyRecords:
-    """Runs ``first_run ..`` of GARL with ``kind`` policies (module docstring)."""
+def run_garl(kind: str, *, runs: int, seed: int, stream: int, first_run: int, jobs, config: GARLConfig | None = None,
+             states: int | None = None) -> PolicyRecords:
+    """Runs ``first_run ..`` of GARL with ``kind`` policies and ``config`` (default :func:`garl_config`).
+
+    ``states``: the stream of the runs' training states (default ``stream``: each Table 4.1 condition draws its
+    own); ``garl-settings`` gives all its cells one, so that run ``r`` of every cell, and of its CMA-ES rows,
+    trains on the same states and the cells differ by their settings alone.
+    """
+    config = garl_config() if config is None else config
+    states = stream if states is None else states
     genomes, evals, fitness, cpu = [], [], [], []
     for r in range(first_run, first_run + runs):
         t0 = time.process_time()
-        result = garl(_landscape(seed, stream, r, jobs), kind, garl_config(), seed=seed, stream=stream + r)
+        result = garl(_landscape(seed, states, r, jobs, config.n_starts), kind, config, seed=seed, stream=stream + r)
         genomes.append(result.best)
         evals.append(result.evaluations)
         fitness.append(result.best_fitness)
@@ -161,8 +190,10 @@ def run_garl(kind: str, *, runs: int, seed: int, stream: int, first_run: int, jo
     return _records(f"GARL {kind.upper()}", kind, genomes, evals, fitness, cpu, seed, first_run, jobs)
 
 
-def run_cmaes(kind: str, *, runs: int, seed: int, stream: int, first_run: int, jobs) -> PolicyRecords:
-    """CMA-ES (``cma``) on the same vectors, fitness, training states and episode budget as :func:`run_garl`."""
+def run_cmaes(kind: str, *, runs: int, seed: int, stream: int, first_run: int, jobs,
+              states: int | None = None) -> PolicyRecords:
+    """CMA-ES (``cma``) on the same vectors, fitness and episode budget as :func:`run_garl`, training states from
+    the stream ``states`` (default ``stream``, as in :func:`run_garl`)."""
     try:
         import cma
     except ImportError:  # pragma: no cover - an optional extra
@@ -171,7 +202,7 @@ def run_cmaes(kind: str, *, runs: int, seed: int, stream: int, first_run: int, j
     genomes, evals, fitness, cpu = [], [], [], []
     for r in range(first_run, first_run + runs):
         t0 = time.process_time()
-        landscape = _landscape(seed, stream, r, jobs)
+        landscape = _landscape(seed, stream if states is None else states, r, jobs)
         starts = landscape.draw_starts(TRAIN_STARTS, None)
         rng = np.random.default_rng([seed, stream, r])
         es = cma.CMAEvolutionStrategy(rng.uniform(-1, 1, size), 0.5,
@@ -278,6 +309,7 @@ def conditions():
     return {
         "LCBP": partial(run_garl, "lcbp"),
         "PCBP": partial(run_garl, "pcbp"),
+        **{chosen_label(kind): partial(run_garl, kind, config=garl_config(**CHOSEN[kind])) for kind in CHOSEN},
         "CMA-ES LCBP": partial(run_cmaes, "lcbp"),
         "CMA-ES PCBP": partial(run_cmaes, "pcbp"),
         "AC(λ)": run_ac,
@@ -286,8 +318,75 @@ def conditions():
     }
 
 
+# ---------------------------------------------------------------------- garl-settings: GARL's settings at one budget
+
+SETTINGS_STUDY = "garl-settings"
+FAMILIES = ((POPULATION, CHILDREN), (20, 2), (20, 1))
+"""(N_c, children a family): Table 4.1's, and a smaller population, which runs more generations in the same
+budget: generations of 1,500 episodes at Eq. (4.7)'s base 0.1 / 1, 50/2 9 / 6, 20/2 23 / 15, 20/1 45 / 24 (a
+mutated child is evaluated twice: once for Eq. 4.7, once mutated)."""
+MUTATION_BASES = (MUTATION_BASE, 1.0)
+"""Eq. (4.7)'s largest rate: the text's 0.1, and 1 (then every child below its family's best child, and a
+family's only child, is mutated)."""
+MUTATION_SIZES = (MUTATION_SIZE, 0.5, 2.0)
+"""The CBP mutation ``k·(1 + u)``, ``u`` uniform in ``±size``: §4.1.4's ±5 %; ±50 %, which moves far but keeps
+the sign; ±200 %, whose factor ``1 + u`` is negative a quarter of the time, so a coefficient can change sign."""
+
+
+CHOSEN: dict[str, dict] = {
+    "lcbp": {"population": 20, "children": 1, "mutation_base": 1.0, "mutation_size": 2.0},
+    "pcbp": {"population": 50, "children": 2, "mutation_base": 0.1, "mutation_size": 0.5},
+}
+"""Each policy's chosen cell of :func:`settings_grid`: the best mean of the grid at seed 1, 50 runs (``amrls
+reproduce garl-settings --seed 1``: LCBP 63.5 ± 26.5, CMA-ES 58.3; PCBP 37.1 ± 26.9, CMA-ES 7.9), never
+Table 4.1's seed 0; Table 4.1 reports them at seed 0 beside the text's settings."""
+
+
+MUTATIONS = tuple((base, size) for base in MUTATION_BASES for size in MUTATION_SIZES)
+"""(Eq. 4.7's base, mutation size) pairs, the text's first: the grid's columns."""
+
+
+def settings_cell(family: tuple[int, int], mutation: tuple[float, float]) -> dict:
+    """The settings (:class:`GARLConfig` fields) of family ``(N_c, children)`` and mutation ``(base, size)``."""
+    (n_c, children), (base, size) = family, mutation
+    return {"population": n_c, "children": children, "mutation_base": base, "mutation_size": size}
+
+
+def settings_grid() -> list[dict]:
+    """Every cell of ``garl-settings``: family × Eq. (4.7)'s base × mutation size, Table 4.1's GARL first."""
+    return [settings_cell(family, mutation) for family in FAMILIES for mutation in MUTATIONS]
+
+
+def setting_label(kind: str, settings: dict) -> str:
+    """A cell's row label, e.g. ``LCBP N_c 20, 1 child, r_m ≤ 1, ±200 %``."""
+    config = garl_config(**settings)
+    children = f"{config.children} child" + ("ren" if config.children > 1 else "")
+    return (f"{kind.upper()} N_c {config.population}, {children}, r_m ≤ {config.mutation_base:g}, "
+            f"±{100 * config.mutation_size:g} %")
+
+
+def chosen_label(kind: str) -> str:
+    """Table 4.1's row of ``kind``'s chosen settings, e.g. ``GARL LCBP (N_c 20, 1 child, r_m ≤ 1, ±200 %)``."""
+    return f"GARL {kind.upper()} ({setting_label(kind, CHOSEN[kind]).split(' ', 1)[1]})"
+
+
+def settings_conditions():
+    """GARL LCBP and PCBP in every cell of :func:`settings_grid`, then CMA-ES, all on one stream of training
+    states (:func:`run_garl`), so that the cells of a run differ by their settings alone."""
+    states = condition_stream(SETTINGS_STUDY, "training states")
+    out = {}
+    for kind in ("lcbp", "pcbp"):
+        for settings in settings_grid():
+            out[setting_label(kind, settings)] = partial(run_garl, kind, config=garl_config(**settings), states=states)
+        out[f"CMA-ES {kind.upper()}"] = partial(run_cmaes, kind, states=states)
+    return out
+
+
 STUDIES = {STUDY: Study(STUDY, "GARL LCBP/PCBP, CMA-ES, AC(λ) and a saturated LQR, each tested on the same 100 "
-                        "random start states for 5,000 steps", conditions)}
+                        "random start states for 5,000 steps", conditions),
+           SETTINGS_STUDY: Study(SETTINGS_STUDY, "GARL LCBP/PCBP over a grid of family sizes and mutation settings "
+                                 "at Table 4.1's budget, beside CMA-ES on the same training states",
+                                 settings_conditions, default_runs=SETTINGS_RUNS)}
 
 # ---------------------------------------------------------------------- summaries
 
@@ -301,8 +400,8 @@ def _stats(balanced: np.ndarray) -> dict[str, tuple[float, float]]:
 PAPER_ROW = {"LCBP": "LCBP", "PCBP": "PCBP", "AC(λ)": "AC"}
 
 
-def _summarize_table(results, exp) -> list[Record]:
-    study = results[STUDY]
+def _balanced_records(exp, study) -> list[Record]:
+    """Best, worst, mean (± std) and std of the test states balanced, and the training episodes, of each row."""
     records = []
     for label, rec in study.items():
         paper = PAPER.get(PAPER_ROW.get(label, ""))
@@ -311,10 +410,58 @@ def _summarize_table(results, exp) -> list[Record]:
                                   spread, len(rec.run_index), paper[i] if paper else None))
         records.append(Record(exp.id, label, "training episodes", "episode evaluations per run",
                               *mean_std(rec.evaluations), len(rec.run_index)))
+    return records
+
+
+def _summarize_table(results, exp) -> list[Record]:
+    records = _balanced_records(exp, results[STUDY])
     for i, column in enumerate(COLUMNS):
         records.append(Record(exp.id, "GA-100 (Whitley et al.)", column, "start states balanced (of 100, 5,000 steps)",
                               math.nan, math.nan, 0, PAPER["GA-100"][i]))
     return records
+
+
+def _summarize_settings(results, exp) -> list[Record]:
+    return _balanced_records(exp, results[SETTINGS_STUDY])
+
+
+def _settings_details(results) -> str:
+    """The grid as one table a policy: families down, (Eq. 4.7's base, mutation size) across, mean ± std of the
+    test states balanced, CMA-ES on the same training states below; the cell :data:`CHOSEN` marked."""
+    study = results[SETTINGS_STUDY]
+    lines = []
+    for kind in ("lcbp", "pcbp"):
+        cma = study[f"CMA-ES {kind.upper()}"].balanced
+        lines += [f"## {kind.upper()}: mean ± std of the test states balanced (of 100), "
+                  f"{len(cma)} runs", "",
+                  "| N_c, children | " + " | ".join(f"r_m ≤ {b:g}, ±{100 * s:g} %" for b, s in MUTATIONS) + " |",
+                  "|---" * (len(MUTATIONS) + 1) + "|"]
+        for family in FAMILIES:
+            cells = []
+            for mutation in MUTATIONS:
+                settings = settings_cell(family, mutation)
+                mean, std = mean_std(study[setting_label(kind, settings)].balanced)
+                mark = " (chosen)" if settings == CHOSEN.get(kind) else ""
+                cells.append(f"{mean:.1f} ± {std:.1f}{mark}")
+            lines.append(f"| {family[0]}, {family[1]} | " + " | ".join(cells) + " |")
+        mean, std = mean_std(cma)
+        lines += ["", f"CMA-ES {kind.upper()} (same training states and budget): {mean:.1f} ± {std:.1f}. "
+                  "Differences paired by run (the same training states), ± their standard error:", ""]
+        text = study[setting_label(kind, settings_grid()[0])].balanced
+        pairs = [("the text's settings − CMA-ES", text, cma)]
+        if kind in CHOSEN:
+            chosen = study[setting_label(kind, CHOSEN[kind])].balanced
+            pairs += [("the chosen cell − CMA-ES", chosen, cma), ("the chosen cell − the text's settings", chosen, text)]
+        lines += [f"- {name}: {_paired(a, b)}" for name, a, b in pairs] + [""]
+    return "\n".join(lines)
+
+
+def _paired(a: np.ndarray, b: np.ndarray) -> str:
+    """The mean of the run-by-run differences ``a − b`` ± its standard error (ddof 1; none from one run)."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    if len(d) < 2:
+        return f"{d.mean():+.1f}"
+    return f"{d.mean():+.1f} ± {d.std(ddof=1) / math.sqrt(len(d)):.1f}"
 
 
 DEMO_START = np.array([1.0, 0.0, 0.1, 0.0])
@@ -385,10 +532,22 @@ NOTES = (
     f"every method and run), {TEST_STEPS:,} steps each. GARL: N_c = {POPULATION}, {CHILDREN} children a family, "
     f"Eq. (4.10) fitness over {TRAIN_STARTS} training start states from the same ranges, episodes cut at "
     f"{TRAIN_STEPS:,} steps, {BUDGET:,} episode evaluations a run (a budget that fits 50 runs of every row in "
-    "minutes); CMA-ES the same vectors, fitness, states and budget; AC(λ) = Table 5.9's barto_ac (zero start, "
-    "until 100,000 steps or 1,000 failures), tested greedily; LQR: control.lqr of the linearised cart-pole, "
-    "Q = I, R = 1, force clipped to ±10 N. 'Best'/'Worst' are the max/min over the runs; 'Std' the population "
-    "standard deviation. See amrls/experiments/garl.py and docs/evolution.md."
+    "minutes); CMA-ES the same vectors, fitness and budget, training states drawn the same way; AC(λ) = Table "
+    "5.9's barto_ac (zero start, until 100,000 steps or 1,000 failures), tested greedily; LQR: control.lqr of the "
+    "linearised cart-pole, Q = I, R = 1, force clipped to ±10 N. The 'GARL LCBP (…)' and 'GARL PCBP (…)' rows "
+    "are the same GARL with "
+    "the family (N_c, children), Eq. (4.7)'s largest rate r_m and the CBP mutation's size in their labels instead "
+    f"of the text's ({POPULATION}, {CHILDREN}, {MUTATION_BASE:g}, ±{100 * MUTATION_SIZE:g} %), each chosen as the "
+    "best of the garl-settings grid at seed 1, not at the seed reported here. 'Best'/'Worst' are the max/min over "
+    "the runs; 'Std' the population standard deviation. See amrls/experiments/garl.py and docs/evolution.md."
+)
+
+SETTINGS_NOTES = (
+    f"Table 4.1's protocol and budget ({BUDGET:,} episode evaluations a run, {TRAIN_STARTS} training states, "
+    f"episodes cut at {TRAIN_STEPS:,} steps, the same {N_TEST} test states), GARL's family (N_c, children), "
+    "Eq. (4.7)'s largest mutation rate and the CBP mutation's size varied; every cell and CMA-ES train run r on "
+    "the same states. The chosen cells (marked) were picked as the best mean of each policy at seed 1, never at "
+    "the seed Table 4.1 reports (0). See docs/evolution.md, 'Closing the gap to CMA-ES'."
 )
 
 EXPERIMENTS = [
@@ -398,4 +557,8 @@ EXPERIMENTS = [
                _summarize_trajectory("LCBP"), _trajectory_figure("LCBP", "4.5"), notes=NOTES),
     Experiment("figure-4.6", "State trajectories of a learned PCBP controller", "§4.2.1, Figure 4.6", (STUDY,),
                _summarize_trajectory("PCBP"), _trajectory_figure("PCBP", "4.6"), notes=NOTES),
+    Experiment("garl-settings", "GARL's family size and mutation against CMA-ES at Table 4.1's budget: start states "
+               "balanced out of 100", "§4.1.3–4.1.4, on Table 4.1's protocol (§4.2.1)", (SETTINGS_STUDY,),
+               _summarize_settings, notes=SETTINGS_NOTES, details=_settings_details,
+               in_all=False),  # not a table of the dissertation: `reproduce garl-settings` on its own
 ]
