@@ -191,9 +191,9 @@ def test_a_settings_cell_reaches_garl():
     for base in (0.0, 1.0):  # with no mutation, every gene stays one of its position's initial values
         result = garl(landscape, "lcbp", G.garl_config(population=20, children=1, mutation_base=base,
                                                        mutation_size=2.0, max_steps=300), seed=1, stream=3)
-        # N_c = 20 reach the loop as 10 families of one child; Eq. (4.7) with one child is its base, so at base 1
-        # every child is mutated and evaluated a second time, at base 0 none is
-        assert result.evaluations == 20 * 3 + result.generations * 10 * 3 * (1 + int(base))
+        # N_c = 20 reach the loop as 10 families of one child; Eq. (4.7) with one child is its base whatever the
+        # child's fitness, so every child is evaluated once, after the mutation (mutated at base 1, never at 0)
+        assert result.evaluations == 20 * 3 + result.generations * 10 * 3
         genes.append(np.mean([(result.population[:, j, None] == initial[None, :, j]).any(axis=1).mean()
                               for j in range(4)]))
     assert genes[0] == 1.0
@@ -222,3 +222,17 @@ def test_init_scale_cannot_change_a_cbp_run():
                                                  n_starts=2, init_scale=scale), seed=2) for scale in (1.0, 4.0)]
         assert np.array_equal(4.0 * runs[0].population, runs[1].population)
         assert runs[0].history == runs[1].history
+
+
+def test_children_are_evaluated_before_mutation_only_when_eq_4_7_reads_their_fitness():
+    """Two children a family: each child is evaluated for Eq. (4.7), the mutated ones again; one child: once."""
+    from amrls.experiments import garl as G
+
+    landscape = G._landscape(2, 7, 0, 1)
+    for children, base, per_generation in ((2, 0.0, 8), (1, 0.0, 4), (1, 1.0, 4)):
+        config = GARLConfig(population=8, children=children, generations=4, n_starts=3, max_steps=200,
+                            mutation_base=base)
+        result = garl(landscape, "lcbp", config, seed=2)
+        assert result.evaluations == 8 * 3 + 4 * per_generation * 3, (children, base)
+    config = GARLConfig(population=8, children=2, generations=4, n_starts=3, max_steps=200, mutation_base=1.0)
+    assert garl(landscape, "lcbp", config, seed=2).evaluations > 8 * 3 + 4 * 8 * 3  # some mutated, evaluated again

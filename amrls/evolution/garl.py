@@ -364,8 +364,15 @@ def garl(landscape, kind, config: GARLConfig = GARLConfig(), *, seed: int = 0, s
                 else:
                     children[f, c] = cbp_crossover(population[father], population[mother], r_c, rng)
         flat = children.reshape(-1, population.shape[1])
-        child_fitness = landscape.evaluate(code, flat, starts, config.max_steps).reshape(n_families, config.children)
-        evaluations += flat.shape[0] * config.n_starts
+        # Eq. (4.7) reads the fitness of a family's children, so they are evaluated before the mutation and the
+        # mutated ones again after it. A family of one child has a spread of 0, so the rate is the base whatever
+        # the child's fitness: its first evaluation would be thrown away whenever it is mutated, and is skipped
+        # (the same random draws, fewer episodes spent).
+        rate_reads_fitness = config.children > 1
+        child_fitness = np.zeros((n_families, config.children))
+        if rate_reads_fitness:
+            child_fitness[:] = landscape.evaluate(code, flat, starts, config.max_steps).reshape(child_fitness.shape)
+            evaluations += flat.shape[0] * config.n_starts
         mutated = []
         for f in range(n_families):  # (2a) mutation, at the rate of Eq. (4.7)
             best, mean = child_fitness[f].max(), child_fitness[f].mean()
@@ -376,9 +383,10 @@ def garl(landscape, kind, config: GARLConfig = GARLConfig(), *, seed: int = 0, s
                     else:
                         cbp_mutate(children[f, c], rng, config.mutation_size)
                     mutated.append(f * config.children + c)
-        if mutated:  # (2b) evaluate the mutated children again
-            child_fitness.reshape(-1)[mutated] = landscape.evaluate(code, flat[mutated], starts, config.max_steps)
-            evaluations += len(mutated) * config.n_starts
+        again = mutated if rate_reads_fitness else list(range(flat.shape[0]))
+        if again:  # (2b) evaluate the mutated children again (one child a family: every child, once)
+            child_fitness.reshape(-1)[again] = landscape.evaluate(code, flat[again], starts, config.max_steps)
+            evaluations += len(again) * config.n_starts
         for f, (father, mother) in enumerate(families):  # (2c) select, (2d) replace
             members = np.concatenate([population[[father, mother]], children[f]])
             member_fitness = np.concatenate([fitness[[father, mother]], child_fitness[f]])

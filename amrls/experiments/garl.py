@@ -323,8 +323,9 @@ def conditions():
 SETTINGS_STUDY = "garl-settings"
 FAMILIES = ((POPULATION, CHILDREN), (20, 2), (20, 1))
 """(N_c, children a family): Table 4.1's, and a smaller population, which runs more generations in the same
-budget: generations of 1,500 episodes at Eq. (4.7)'s base 0.1 / 1, 50/2 9 / 6, 20/2 23 / 15, 20/1 45 / 24 (a
-mutated child is evaluated twice: once for Eq. 4.7, once mutated)."""
+budget: generations of 1,500 episodes at Eq. (4.7)'s base 0.1 / 1, 50/2 9 / 6, 20/2 23 / 15, 20/1 48 / 48 (with
+two children a mutated child is evaluated twice, once for Eq. 4.7 and once mutated; one child once, since
+Eq. 4.7 does not read its fitness: :func:`amrls.evolution.garl.garl`)."""
 MUTATION_BASES = (MUTATION_BASE, 1.0)
 """Eq. (4.7)'s largest rate: the text's 0.1, and 1 (then every child below its family's best child, and a
 family's only child, is mutated)."""
@@ -335,11 +336,13 @@ the sign; ±200 %, whose factor ``1 + u`` is negative a quarter of the time, so 
 
 CHOSEN: dict[str, dict] = {
     "lcbp": {"population": 20, "children": 1, "mutation_base": 1.0, "mutation_size": 2.0},
-    "pcbp": {"population": 50, "children": 2, "mutation_base": 0.1, "mutation_size": 0.5},
+    "pcbp": {"population": 20, "children": 1, "mutation_base": 1.0, "mutation_size": 2.0},
 }
 """Each policy's chosen cell of :func:`settings_grid`: the best mean of the grid at seed 1, 50 runs (``amrls
-reproduce garl-settings --seed 1``: LCBP 63.5 ± 26.5, CMA-ES 58.3; PCBP 37.1 ± 26.9, CMA-ES 7.9), never
-Table 4.1's seed 0; Table 4.1 reports them at seed 0 beside the text's settings."""
+reproduce garl-settings --seed 1``: LCBP 70.4 ± 19.7, CMA-ES 58.3; PCBP 44.4 ± 35.0, CMA-ES 7.9), never
+Table 4.1's seed 0; Table 4.1 reports them at seed 0 beside the text's settings. (Before a one-child
+family's child was evaluated once instead of twice, the same rule had chosen LCBP's cell at 63.5 and
+PCBP's 50/2, r_m ≤ 0.1, ±50 % at 37.1.)"""
 
 
 MUTATIONS = tuple((base, size) for base in MUTATION_BASES for size in MUTATION_SIZES)
