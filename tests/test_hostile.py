@@ -155,6 +155,25 @@ def test_a_corrupt_cache_entry_is_recompiled_with_one_warning():
             index.write_bytes(saved)
 
 
+@pytest.mark.skipif(JIT_DISABLED, reason="no cache without the JIT")
+def test_an_entry_that_cannot_be_saved_is_skipped_with_one_warning():
+    """numba issue #9348's ReferenceError while saving a cache entry of ours is a warning, not the end of the run;
+    another package's keeps numba's behaviour."""
+    from amrls.envs.maze import maze_step
+    from amrls.utils.numba_cache import CacheWarning, _save_or_skip
+
+    def vanished(self, sig, data):
+        raise ReferenceError("underlying object has vanished")
+
+    save = _save_or_skip(vanished)
+    ours = maze_step._cache
+    with pytest.warns(CacheWarning, match="could not save its compiled code for maze_step .*#9348"):
+        save(ours, None, None)
+    theirs = type("Theirs", (), {"_py_func": staticmethod(pytest.raises), "_name": "raises"})()
+    with pytest.raises(ReferenceError):
+        save(theirs, None, None)
+
+
 READ_ONLY = """
 import os, tempfile
 import numba.core.caching as c

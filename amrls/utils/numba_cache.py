@@ -1,6 +1,6 @@
 """numba's on-disk cache, made to survive what a user's machine does to it.
 
-numba (``numba/core/caching.py``, 0.68) fails in three ways that have nothing
+numba (``numba/core/caching.py``, 0.68) fails in four ways that have nothing
 to do with the code being compiled:
 
 * a corrupt cache file (a disk that filled up, a copy cut short) raises an
@@ -11,13 +11,17 @@ to do with the code being compiled:
   kernel is compiled again, ~25 s, in every process;
 * with no writable place at all (read-only install, read-only home) numba
   refuses to define a cached function: ``cannot cache function ...: no
-  locator available``, at import.
+  locator available``, at import;
+* saving an entry now and then raises ``ReferenceError: underlying object
+  has vanished`` (numba issue #9348; seen here for the GARL evaluator, whose
+  compiled functions are arguments), which ended the user's run.
 
 :func:`install` (called once from ``amrls/__init__.py``, before any kernel is
 defined) mends all three for the functions of this package only: a corrupt
 entry is deleted with a one-line warning and compiled afresh; a read-only
-in-tree cache is read (and nothing written beside it); and a folder under the
-system's temporary directory is the last place tried. Failing to *write* the
+in-tree cache is read (and nothing written beside it); a folder under the
+system's temporary directory is the last place tried; and an entry that
+cannot be saved is skipped with a one-line warning. Failing to *write* the
 cache is never an error: the cache is only a saving of time. Other packages'
 functions keep numba's own behaviour.
 
@@ -75,6 +79,12 @@ def _save_or_skip(original):
         except OSError:
             if not _ours(self):
                 raise
+        except ReferenceError as exc:  # numba issue #9348: a weak reference gone while pickling the entry
+            if not _ours(self):
+                raise
+            name = getattr(self._py_func, "__qualname__", self._name)
+            warnings.warn(f"numba could not save its compiled code for {name} ({exc}; numba issue #9348); "
+                          "it will be compiled again next time", CacheWarning, stacklevel=2)
     return save_overload
 
 
