@@ -167,8 +167,15 @@ def test_an_entry_that_cannot_be_saved_is_skipped_with_one_warning():
 
     save = _save_or_skip(vanished)
     ours = maze_step._cache
-    with pytest.warns(CacheWarning, match="could not save its compiled code for maze_step .*#9348"):
-        save(ours, None, None)
+    index = Path(ours._cache_file._index_path)
+    saved = index.read_bytes() if index.exists() else None
+    try:
+        with pytest.warns(CacheWarning, match="could not save its compiled code for maze_step .*#9348"):
+            save(ours, None, None)
+        assert not index.exists()  # the next process starts a fresh index
+    finally:
+        if saved is not None:
+            index.write_bytes(saved)
     theirs = type("Theirs", (), {"_py_func": staticmethod(pytest.raises), "_name": "raises"})()
     with pytest.raises(ReferenceError):
         save(theirs, None, None)

@@ -52,6 +52,16 @@ def _ours(cache) -> bool:
         return False
 
 
+def _discard_index(cache) -> None:
+    """Delete a cached function's index file (the data files it named are overwritten by the next save)."""
+    index = getattr(cache._cache_file, "_index_path", None)
+    if index and os.path.exists(index):
+        try:
+            os.unlink(index)
+        except OSError:
+            pass
+
+
 def _load_or_discard(original):
     def load_overload(self, sig, target_context):
         try:
@@ -59,12 +69,7 @@ def _load_or_discard(original):
         except Exception as exc:  # unpickling garbage can raise anything  # noqa: BLE001
             if not _ours(self):
                 raise
-            index = getattr(self._cache_file, "_index_path", None)
-            if index and os.path.exists(index):
-                try:
-                    os.unlink(index)  # the data files it named are overwritten by the next save
-                except OSError:
-                    pass
+            _discard_index(self)
             name = getattr(self._py_func, "__qualname__", self._name)
             warnings.warn(f"numba's cached code for {name} was unreadable ({type(exc).__name__}); "
                           "compiling it again", CacheWarning, stacklevel=2)
@@ -79,12 +84,15 @@ def _save_or_skip(original):
         except OSError:
             if not _ours(self):
                 raise
-        except ReferenceError as exc:  # numba issue #9348: a weak reference gone while pickling the entry
+        except ReferenceError as exc:  # numba issue #9348: a weak reference gone while pickling the index
             if not _ours(self):
                 raise
+            # Seen here only with an index that earlier processes had filled, and then in every later process
+            # until the index was deleted (a fresh one saved fine): delete it, so that the next process starts one.
+            _discard_index(self)
             name = getattr(self._py_func, "__qualname__", self._name)
             warnings.warn(f"numba could not save its compiled code for {name} ({exc}; numba issue #9348); "
-                          "it will be compiled again next time", CacheWarning, stacklevel=2)
+                          "its cache index was removed and is rebuilt by the next run", CacheWarning, stacklevel=2)
     return save_overload
 
 
