@@ -515,13 +515,18 @@ def sweep(config, runs, jobs, out, fresh, backend, address, chunk):
 @click.option("--error", default=None, metavar="INDEX:LIMIT", help="Fitness Eq. 4.1, Σ (1 − |obs[INDEX]/LIMIT|) (default: the task's Eq. 4.10 or return).")
 @click.option("--episodes", type=click.IntRange(min=1, max=MAX_EPISODES), default=50, show_default=True, help="On-line TD episodes.")
 @click.option("--max-steps", type=click.IntRange(min=1, max=MAX_EPISODES), default=5000, show_default=True, help="On-line episode cap.")
+@click.option("--clone-into", type=click.Choice(["features", "prototypes"]), default="features", show_default=True,
+              help="The cloned table's states: the task's feature map's cells (altitude: Table 5.16's sections), or "
+                   "prototype cells, the exemplars' and recorded states themselves (nearest prototype).")
+@click.option("--max-records", type=click.IntRange(min=0), default=900, show_default=True,
+              help="--clone-into prototypes: recorded states spread along the rollouts (then those the condensing adds).")
 @click.option("--runs", type=click.IntRange(min=1, max=MAX_RUNS), default=1, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Threads (default: all cores).")
 def hybrid(env_id, learners, rule, exploration, generations, population, exemplars, starts, garl_steps, error, episodes,
-           max_steps, runs, seed, jobs):
-    """HGATDRL (§4.4): GARL (EBP) → experience cloning (§4.3) into the task's feature map → on-line TD; print a
-    JSON summary."""
+           max_steps, clone_into, max_records, runs, seed, jobs):
+    """HGATDRL (§4.4): GARL (EBP) → experience cloning (§4.3) into the task's feature map or into prototype
+    cells → on-line TD; print a JSON summary."""
     import numpy as np
 
     from amrls.envs import get_task
@@ -545,10 +550,12 @@ def hybrid(env_id, learners, rule, exploration, generations, population, exempla
             _fail(f"--error: index must lie in 0..{info.obs_size - 1} and the limit be > 0, got {error!r}")
     config = GARLConfig(population=population, children=2, generations=generations, n_exemplars=exemplars,
                         n_starts=starts, max_steps=garl_steps)
-    rec = hgatdrl(spec, TaskLandscape(search_task, jobs=jobs, **options), info.default_features(), garl_config=config,
-                  runs=runs, max_episodes=episodes, episode_cap=max_steps, task=task, seed=seed, jobs=jobs)
+    features = info.default_features() if clone_into == "features" else None
+    rec = hgatdrl(spec, TaskLandscape(search_task, jobs=jobs, **options), features, garl_config=config,
+                  runs=runs, max_episodes=episodes, episode_cap=max_steps, task=task, seed=seed, jobs=jobs,
+                  clone_into=clone_into, max_records=max_records)
     last = rec.steps[:, -min(10, episodes):]
-    click.echo(json.dumps({"env": env_id, "ensemble": spec.label, "runs": runs,
+    click.echo(json.dumps({"env": env_id, "ensemble": spec.label, "runs": runs, "clone_into": clone_into,
                            "garl_fitness": [round(float(f), 4) for f in rec.garl_fitness],
                            "cloned_cells": rec.cloned_cells.tolist(), "cloned_pairs": rec.cloned_pairs.tolist(),
                            "first_episode_steps": rec.steps[:, 0].tolist(),

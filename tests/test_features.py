@@ -508,7 +508,8 @@ def random_observation(fm: FeatureMap, rng) -> np.ndarray:
 class TestDispatcher:
     def test_kind_codes(self):
         assert KIND_CODES == {"tabular": TABULAR, "boxes": BOXES, "grid": GRID, "tiles": TILES,
-                              "hashed_tiles": HASHED_TILES, "cmac": CMAC, "sections": SECTIONS}
+                              "hashed_tiles": HASHED_TILES, "cmac": CMAC, "sections": SECTIONS,
+                              "prototypes": enc.PROTOTYPES}
         assert [fm.kind_code for fm in MAPS] == [0, 1, 2, 3, 3, 4, 4, 5, 6]
 
     def test_param_arrays(self):
@@ -687,3 +688,80 @@ def test_hashed_tiles_equals_its_per_tile_reference():
             keys = [np.uint64(enc.hash_tile(t, obs, scale, n_tilings)) for t in range(n_tilings)]
             expected = [enc.fibonacci_hash(key, 1000) for key in keys]
             assert out[:n_tilings].tolist() == expected
+
+
+# -- prototypes: the nearest of given states (§4.3's table whose states are the exemplars') -------
+class TestPrototypes:
+    STATES = [[0.0, 0.0], [1.0, 1.0], [0.0, 0.0], [3.0, -1.0]]
+    SCALE = [1.0, 2.0]
+
+    def test_hand_computed_cells_and_ties(self):
+        fm = FeatureMap.prototypes(self.STATES, self.SCALE)
+        assert (fm.kind, fm.kind_code, fm.n_features, fm.n_active, fm.dim) == ("prototypes", enc.PROTOTYPES, 4, 1, 2)
+        assert fm.label == "prototypes(4)"
+        # scaled squared distances to the four: (0.1, 0.2) → 0.17, 5.45, 0.17, 12.37: the first of the two
+        assert fm.encode([0.1, 0.2]).tolist() == [0]  # the duplicate (index 2) is never nearest
+        # (0.5, 0.5): 0.25 + 1 to both 0 and 1, a tie: the first
+        assert fm.encode([0.5, 0.5]).tolist() == [0]
+        assert fm.encode([0.5, 0.51]).tolist() == [1]
+        # the scale weighs v twice: (2, 0) is 4 from (0, 0), 1 + 4 = 5 from (1, 1), 1 + 4 = 5 from (3, −1)
+        assert fm.encode([2.0, 0.0]).tolist() == [0]
+        assert fm.encode([2.2, -0.3]).tolist() == [3]
+        ints, floats = fm.param_arrays()
+        assert ints.tolist() == [2, 0, 1, 4, 0] and floats.tolist() == [1.0, 2.0, 0, 0, 1, 1, 0, 0, 3, -1]
+        out = out_buffer()
+        assert encode(fm.kind_code, ints, floats, np.array([np.nan, 0.0]), out) == 0  # NaN: no feature
+        assert encode(fm.kind_code, ints, floats, np.array([0.1, 0.2]), np.zeros(0, dtype=np.int64)) == -1
+
+    def test_compiled_equals_a_brute_force_search(self):
+        rng = np.random.default_rng(11)
+        states, scale = rng.uniform(-1, 1, (300, 5)), np.array([1.0, 0.5, 2.0, 10.0, 0.01])
+        fm = FeatureMap.prototypes(states, scale)
+        ints, floats = fm.param_arrays()
+        out = out_buffer()
+        for obs in rng.uniform(-1.2, 1.2, (200, 5)):
+            expected = int(np.argmin((((states - obs) * scale) ** 2).sum(axis=1)))
+            assert encode(fm.kind_code, ints, floats, obs, out) == 1 and out[0] == expected
+            assert fm.encode(obs).tolist() == [expected]
+        compiled = compile_feature_maps([fm, FeatureMap.grid([-1.0] * 5, [1.0] * 5, 3)])  # beside a shorter row
+        assert compiled.n_features.tolist() == [300, 243] and compiled.float_params.shape == (2, 5 + 300 * 5)
+
+    def test_plain_data_round_trip(self):
+        fm = FeatureMap.prototypes(np.array(self.STATES) + 0.1, self.SCALE)
+        data = json.loads(json.dumps(fm.to_dict()))
+        assert data["kind"] == "prototypes" and len(data["states"]) == 4
+        back = FeatureMap.from_dict(data)
+        assert back == fm and back.param_arrays()[1].tolist() == fm.param_arrays()[1].tolist()
+
+    def test_saved_with_an_agent(self, tmp_path):
+        from amrls.ensemble import AMRLSAgent, EnsembleSpec
+        from amrls.learners import LearnerSpec
+
+        fm = FeatureMap.prototypes(self.STATES, self.SCALE)
+        agent = AMRLSAgent(EnsembleSpec((LearnerSpec("sarsa_lambda"),)), fm.n_features, 3, feature_map=fm)
+        agent.state.W[0, 0, 1, 3] = 2.5
+        loaded = AMRLSAgent.load(agent.save(tmp_path / "proto"))
+        assert loaded.feature_map == fm and loaded.state.W[0, 0, 1, 3] == 2.5
+        assert loaded.greedy_action(np.array([2.9, -1.0])) == 1
+
+    @pytest.mark.parametrize("states, scale, message", [
+        ([], [1.0], r"non-empty \(N, 1\) array .* got shape \(0,\)"),
+        ([[0.0, np.nan]], [1.0, 1.0], r"must be finite; state 0 is \[0.0, nan\]"),
+        ([[1.0, 2.0, 3.0]], [1.0, 1.0], r"\(N, 2\) array .* got shape \(1, 3\)"),
+        ([[1.0, 2.0], [3.0]], [1.0, 1.0], "rows of 2 numbers"),
+        ([1.0, 2.0], [1.0, 1.0], r"got shape \(2,\)"),
+        ([[1.0, 2.0]], [0.0, 1.0], "distance scaling must be > 0"),
+        ([[1.0, 2.0]], [np.inf, 1.0], "scale must be finite"),
+    ])
+    def test_bad_input_is_one_line(self, states, scale, message):
+        with pytest.raises(ValueError, match=message) as info:
+            FeatureMap.prototypes(states, scale)
+        assert "\n" not in str(info.value)
+
+    def test_needs_its_settings(self):
+        with pytest.raises(ValueError, match="a prototypes feature map needs scale"):
+            FeatureMap("prototypes", states=[[0.0]])
+        with pytest.raises(ValueError, match="does not take low"):
+            FeatureMap("prototypes", states=[[0.0]], scale=[1.0], low=[0.0])
+        with pytest.raises(ValueError, match="has 2 components, this prototypes map expects 1"):
+            FeatureMap.prototypes([[0.0]], [1.0]).encode([0.0, 1.0])

@@ -138,3 +138,100 @@ def test_cli_bad_input_is_one_line(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["amrls: error: --error: index must lie in 0..4 and the limit be > 0, got '9:300'",
                    err[1]] and err[1].startswith("amrls: error: unknown task 'nope'")
+
+
+# -- the other reading of §4.3: the table's states are the exemplars' (prototype cells) ------------
+# four exemplars of the double integrator with three actions, a policy that switches often along its rollouts
+PROTO_GENOME = np.array([[0.9, 0.3, 0], [-0.8, -0.2, 2], [0.1, -0.9, 1], [-0.2, 0.8, 0]], dtype=float).reshape(-1)
+PROTO_STARTS = np.array([[0.8, 0.0], [-0.6, 0.5], [0.2, -1.0]])
+PROTO_SCALE = np.array([1 / 3.0, 1 / 4.0])  # 1 / the box's widths, as TaskLandscape.scale
+
+
+def _greedy(cloned, points):
+    cells = np.array([cloned.feature_map.encode(p)[0] for p in points])
+    return cloned.W[:-1, cells].argmax(axis=0), cloned.W[:-1, cells].max(axis=0)
+
+
+@pytest.mark.parametrize("max_records", [10_000, 40, 0])
+def test_prototype_cloning_acts_as_the_garl_policy_before_td(max_records):
+    from amrls.evolution.cloning import clone_prototypes, ebp_exemplars
+
+    cloned = clone_prototypes(TASK, PROTO_GENOME, scale=PROTO_SCALE, starts=PROTO_STARTS, max_steps=150,
+                              value=2.0, max_records=max_records)
+    states, actions = ebp_exemplars(PROTO_GENOME, 2)
+    obs, recorded = cloned.rollouts.pairs()
+    assert len(recorded) == cloned.rollouts.steps.sum() > 300 and len(set(recorded.tolist())) == 3
+    fm = cloned.feature_map
+    assert fm.kind == "prototypes" and fm.n_features == cloned.cells == 4 + cloned.n_records
+    np.testing.assert_array_equal(np.array(fm.states[:4]), states)  # the exemplars first, then records
+    for points, expected in ((states, actions), (obs, recorded)):  # at every exemplar and every recorded step
+        greedy, best = _greedy(cloned, points)
+        np.testing.assert_array_equal(greedy, expected)
+        assert np.all(best == 2.0)
+    # each prototype's column: the value for its own action, 0 for the others and the critic
+    assert np.count_nonzero(cloned.W) == fm.n_features and not cloned.W[-1].any()
+    if max_records == 10_000:
+        assert cloned.n_records == len(recorded)  # all of them fit
+    else:
+        assert cloned.n_records < 0.5 * len(recorded)  # the condensing keeps a fraction
+
+
+def test_exemplar_cells_are_the_ebp_policy_everywhere():
+    from amrls.evolution.cloning import clone_prototypes
+    from amrls.evolution.policies import policy_action
+
+    cloned = clone_prototypes(TASK, PROTO_GENOME, scale=PROTO_SCALE)  # no rollouts: the exemplars alone
+    assert (cloned.n_exemplars, cloned.n_records, cloned.rollouts) == (4, 0, None)
+    points = np.random.default_rng(3).uniform([-1.5, -2.0], [1.5, 2.0], (500, 2))
+    greedy, _ = _greedy(cloned, points)
+    work = np.zeros(4)
+    policy = [policy_action(0, PROTO_GENOME, p, PROTO_SCALE, 3, work) for p in points]
+    np.testing.assert_array_equal(greedy, policy)
+
+
+def test_record_subsample_spreads_evenly():
+    from amrls.evolution.cloning import record_subsample
+
+    assert record_subsample(10, 3).tolist() == [0, 4, 8]
+    assert record_subsample(5, 9).tolist() == [0, 1, 2, 3, 4]
+    assert record_subsample(5, 0).tolist() == [] and record_subsample(0, 4).tolist() == []
+    with pytest.raises(ValueError, match="max_records must be an integer ≥ 0, got -1"):
+        record_subsample(5, -1)
+
+
+def test_a_short_hgatdrl_run_into_prototype_cells():
+    """The same GARL policies as the sections reading; each run learns over its own prototype map."""
+    from amrls.ensemble import EnsembleSpec
+    from amrls.envs import altitude
+    from amrls.evolution.garl import GARLConfig, TaskLandscape
+    from amrls.evolution.hybrid import hgatdrl
+    from amrls.exploration import ExplorationSpec
+    from amrls.learners import LearnerSpec
+
+    limits = altitude.state_limits()
+    land = TaskLandscape(get_task("altitude").make(random_start=1), exemplar_ranges=(-limits, limits),
+                         fitness=return_fitness, fit_params=np.array([1.0, limits[4], 4.0]), step_value=error_reward)
+    spec = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, lam=0.8, traces="replacing"),),
+                        exploration=ExplorationSpec("epsilon_greedy", start=0.0, end=0.0))
+    config = GARLConfig(population=8, children=2, generations=3, n_exemplars=40, n_starts=2, max_steps=1500)
+    common = dict(garl_config=config, runs=2, max_episodes=2, episode_cap=2500, task=get_task("altitude").make(),
+                  seed=0, keep_state=True)
+    rec = hgatdrl(spec, land, None, clone_into="prototypes", max_records=200, **common)
+    maps = [c.feature_map for c in rec.cloned_tables]
+    assert [m.kind for m in maps] == ["prototypes"] * 2 and maps[0] != maps[1]
+    assert rec.cloned_cells.tolist() == [m.n_features for m in maps] and (rec.cloned_cells >= 40 + 200).all()
+    assert rec.state.W.shape[-1] == max(m.n_features for m in maps)  # one state, as wide as the larger map
+    assert (rec.steps[:, 0] >= 500).all()  # the cloned GARL policy keeps the first episode inside the limits ≥ 10 s
+    sections = hgatdrl(spec, land, altitude.default_features(), **common)
+    np.testing.assert_array_equal(sections.garl_genomes, rec.garl_genomes)  # the same GARL policy per run
+    with pytest.raises(ValueError, match="clone_into must be one of features, prototypes, got 'grid'"):
+        hgatdrl(spec, land, None, clone_into="grid", **common)
+    with pytest.raises(ValueError, match="pass feature_map=None"):
+        hgatdrl(spec, land, altitude.default_features(), clone_into="prototypes", **common)
+
+
+def test_cli_clone_into_is_a_choice(capsys):
+    from amrls.cli import main
+
+    assert main(["hybrid", "--env", "altitude", "--clone-into", "grid"]) == 2
+    assert "'grid' is not one of 'features', 'prototypes'" in capsys.readouterr().err

@@ -18,7 +18,7 @@ IDS = ["figure-4.8", "figure-4.10", "figure-5.20", "figure-5.22"]
 
 def test_registered_with_their_study():
     assert all(i in EXPERIMENTS for i in IDS)
-    assert studies_for(IDS) == [hy.STUDY] and STUDY_SIZES[hy.STUDY] == 4
+    assert studies_for(IDS) == [hy.STUDY] and STUDY_SIZES[hy.STUDY] == 8
     amrls = hy.conditions()[hy.AMRLS]
     assert [s.lam for s in amrls.learners] == [0.8, 0.5, 0.3] and amrls.rule == "wmv"
 
@@ -44,8 +44,11 @@ def test_outputs_and_rows(outputs):
         assert all((row, "holds") in rows for row, column in rows if column in STEP_COLUMNS)
     records, _ = written["figure-4.10"]
     labels = {r.row for r in records}
-    assert labels == {"GARL (EBP), frozen", "cloned table, before TD", hy.SINGLE, *hy.CLASSICAL}
-    assert {r.row for r in written["figure-5.22"][0]} >= {hy.AMRLS + ", changed A", "LQI, 15 angles, changed A"}
+    assert labels == {"GARL (EBP), frozen", "cloned table, before TD", hy.SINGLE, *hy.CLASSICAL,
+                      "cloned table, before TD, prototype cells", hy.SINGLE_P}  # both readings of §4.3
+    assert {r.row for r in written["figure-5.20"][0]} >= {hy.AMRLS, hy.AMRLS_P}
+    assert {r.row for r in written["figure-5.22"][0]} >= {hy.AMRLS + ", changed A", hy.AMRLS_P + ", changed A",
+                                                          "LQI, 15 angles, changed A"}
 
 
 def test_conditions_share_the_garl_policy_of_each_run(outputs):
@@ -64,3 +67,8 @@ def test_conditions_share_the_garl_policy_of_each_run(outputs):
     assert not np.array_equal(genomes[0][0], genomes[0][1])  # each run searched on its own stream
     flights = results[hy.SINGLE].garl_flights
     assert flights.shape == (2, 601, 6) and np.isfinite(flights[:, 0]).all()
+    np.testing.assert_array_equal(results[hy.SINGLE_P].garl_flights, flights)
+    # the prototype cells: the 20 exemplars and some of the records (which the sections reading clones all of)
+    proto, sections = results[hy.SINGLE_P], results[hy.SINGLE]
+    assert (proto.cloned_cells == proto.cloned_pairs).all() and (proto.cloned_cells > 20).all()
+    assert (proto.cloned_pairs <= sections.cloned_pairs).all()

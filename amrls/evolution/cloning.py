@@ -37,6 +37,16 @@ Readings of the text
   compiled loop through the task protocol), and every step's (observation,
   action) is a pair; the exemplars' own pairs come first. An exemplar is in
   observation space (the EBP's nearest-exemplar rule compares observations).
+* **The table's states.** :func:`clone_policy` reads "a state of the table" as
+  a cell of a fixed map (Table 5.16's sections). :func:`clone_prototypes` reads
+  "the state of the exemplar is the state of the Q-value table" literally: the
+  table's states *are* the exemplars' states and, after "extend the Q-value
+  table by adding the records", the recorded states — a nearest-prototype map
+  (:meth:`FeatureMap.prototypes <amrls.features.maps.FeatureMap.prototypes>`,
+  the EBP's own distance scaling), where each prototype's cell holds ``value``
+  for its own action and 0 for the others. Before any TD update its greedy
+  policy takes the GARL action at every prototype, and with the exemplars alone
+  it *is* the GARL policy everywhere (the same nearest-exemplar search).
 * **Knowledge and experience** (§4.3's first way, §5.5.2's two examples of it):
   :func:`by_knowledge` — "if h·ḣ < 0, |h| will decrease, therefore these
   states are desired": every action of a state where the error and its rate
@@ -84,6 +94,14 @@ def _cell_sums(kind, int_params, float_params, n_active, points, values, sums, c
             counts[f] += 1.0
             for a in range(values.shape[1]):
                 sums[a, f] += values[p, a]
+
+
+@njit(cache=True)
+def _nearest_cells(kind, int_params, float_params, points, cells):
+    """The (first) active feature of each of ``points`` into ``cells`` (−1 for none): a one-feature map's cell."""
+    active = np.zeros(1, dtype=np.int64)
+    for p in range(points.shape[0]):
+        cells[p] = active[0] if encode(kind, int_params, float_params, points[p], active) > 0 else -1
 
 
 def table_from_values(feature_map: FeatureMap, points, values) -> np.ndarray:
@@ -219,6 +237,8 @@ class ClonedTable:
     n_records: int
     cells: int
     rollouts: Rollouts | None = None
+    feature_map: FeatureMap | None = None
+    """The map ``W`` is over when the cloning built it (:func:`clone_prototypes`); None for a given map."""
 
 
 def ebp_exemplars(genome, obs_size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -231,13 +251,9 @@ def ebp_exemplars(genome, obs_size: int) -> tuple[np.ndarray, np.ndarray]:
     return rows[:, :obs_size].copy(), rows[:, obs_size].astype(np.int64)
 
 
-def clone_policy(task: Task | str, genome, feature_map: FeatureMap, *, starts=None, max_steps: int = 0,
-                 scale=None, value: float = CLONE_VALUE) -> ClonedTable:
-    """§4.3: the exemplars of an EBP ``genome`` cloned into an initial table of ``feature_map``, enlarged by
-    the pairs of the policy's rollouts from ``starts`` (``max_steps`` each; none when ``starts`` is None).
-
-    The value a pair gives its action is in the module docstring ("The cloned value").
-    """
+def _policy_pairs(task, genome, starts, max_steps, scale, value):
+    """The checked task, the exemplars' pairs, the rollouts from ``starts`` (or None) and their pairs, for the
+    two readings of the table's states (module docstring)."""
     task = task if isinstance(task, Task) else get_task(task).make()
     info = task.info
     if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value) and value != 0):
@@ -245,14 +261,80 @@ def clone_policy(task: Task | str, genome, feature_map: FeatureMap, *, starts=No
     states, actions = ebp_exemplars(genome, info.obs_size)
     if actions.min() < 0 or actions.max() >= info.n_actions:
         raise ValueError(f"the genome's exemplar actions must be in [0, {info.n_actions}) for task {info.name!r}")
-    rollouts = None
-    points, chosen = states, actions
-    if starts is not None:
-        rollouts = record_rollouts(task, "ebp", genome, starts, max_steps=max_steps, scale=scale)
-        rec_obs, rec_actions = rollouts.pairs()
-        points, chosen = np.concatenate([states, rec_obs]), np.concatenate([actions, rec_actions])
-    W = table_from_values(feature_map, points, action_votes(chosen, info.n_actions, value))
+    if starts is None:
+        return task, (states, actions), None, (states[:0], actions[:0])
+    rollouts = record_rollouts(task, "ebp", genome, starts, max_steps=max_steps, scale=scale)
+    return task, (states, actions), rollouts, rollouts.pairs()
+
+
+def clone_policy(task: Task | str, genome, feature_map: FeatureMap, *, starts=None, max_steps: int = 0,
+                 scale=None, value: float = CLONE_VALUE) -> ClonedTable:
+    """§4.3: the exemplars of an EBP ``genome`` cloned into an initial table of ``feature_map``, enlarged by
+    the pairs of the policy's rollouts from ``starts`` (``max_steps`` each; none when ``starts`` is None).
+
+    The value a pair gives its action is in the module docstring ("The cloned value").
+    """
+    task, (states, actions), rollouts, (rec_obs, rec_actions) = _policy_pairs(task, genome, starts, max_steps, scale,
+                                                                              value)
+    points, chosen = np.concatenate([states, rec_obs]), np.concatenate([actions, rec_actions])
+    W = table_from_values(feature_map, points, action_votes(chosen, task.info.n_actions, value))
     return ClonedTable(W, len(actions), len(chosen) - len(actions), int((W[:-1] != 0).any(axis=0).sum()), rollouts)
+
+
+MAX_RECORDS = 900
+"""Default number of recorded states :func:`clone_prototypes` spreads along the rollouts (see there)."""
+MAX_PASSES = 50
+"""At most this many passes of :func:`clone_prototypes`' condensing; a table still inconsistent after them raises."""
+
+
+def record_subsample(n_records: int, max_records: int) -> np.ndarray:
+    """Which of ``n_records`` recorded steps become prototypes: every k-th, ``k = ⌈n_records / max_records⌉``
+    (all when they fit), so the kept ones stay spread evenly along the episodes."""
+    if isinstance(max_records, bool) or not isinstance(max_records, (int, np.integer)) or max_records < 0:
+        raise ValueError(f"max_records must be an integer ≥ 0, got {max_records!r}")
+    if max_records == 0 or n_records == 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.arange(0, n_records, -(-n_records // max_records), dtype=np.int64)
+
+
+def clone_prototypes(task: Task | str, genome, *, scale, starts=None, max_steps: int = 0,
+                     value: float = CLONE_VALUE, max_records: int = MAX_RECORDS) -> ClonedTable:
+    """§4.3 with the table's states the exemplars' own (module docstring, "The table's states"): a
+    :meth:`~amrls.features.maps.FeatureMap.prototypes` map whose prototypes are the ``genome``'s exemplars,
+    then the states of the policy's rollouts from ``starts`` ("extend the table by adding the records"), and
+    ``W`` with ``Q(prototype i, its action) = value``, 0 elsewhere. ``scale`` is the EBP's distance scaling
+    (``TaskLandscape.scale``), so with no records the map's cell of an observation is its nearest exemplar.
+
+    Subsampling: the encoder searches every prototype at every step of every learner (a linear search,
+    ``O(N·d)``), and the rollouts record a state every τ (the altitude task: 0.02 s, up to 4 × 3,000 of them),
+    consecutive ones nearly the same state, so not all of them become prototypes. First ``max_records`` of
+    them spread evenly, every k-th step (:func:`record_subsample`); then, as Hart's condensed nearest
+    neighbour rule (1968) in passes, every recorded step whose nearest prototype's action is not the one the
+    policy took there is added too, until there is none (at most :data:`MAX_PASSES` passes). So the table
+    keeps "the records" in the sense that matters — its greedy policy takes the recorded action at every
+    recorded step — with a fraction of the states (about a third on the altitude task), dense where the
+    policy switches actions. A recorded state equal to an earlier prototype is never nearest (ties go to the
+    first) and its cell stays unreached.
+    """
+    task, (states, actions), rollouts, (rec_obs, rec_actions) = _policy_pairs(task, genome, starts, max_steps, scale,
+                                                                              value)
+    keep = record_subsample(len(rec_actions), max_records)
+    rec_obs = np.ascontiguousarray(rec_obs)
+    cells = np.empty(len(rec_actions), dtype=np.int64)
+    for _ in range(MAX_PASSES):
+        chosen = np.concatenate([actions, rec_actions[keep]])
+        fmap = FeatureMap.prototypes(np.concatenate([states, rec_obs[keep]]), scale)
+        _nearest_cells(fmap.kind_code, *fmap.param_arrays(), rec_obs, cells)
+        wrong = np.flatnonzero(chosen[cells] != rec_actions)
+        if not wrong.size:
+            break
+        keep = np.union1d(keep, wrong)
+    else:
+        raise RuntimeError(f"the prototype table still differs from the policy at {wrong.size} recorded steps "
+                           f"after {MAX_PASSES} passes")
+    W = np.zeros((task.info.n_actions + 1, len(chosen)))
+    W[chosen, np.arange(len(chosen))] = value  # each prototype's own action; the critic row stays 0
+    return ClonedTable(W, len(actions), len(keep), len(chosen), rollouts, fmap)
 
 
 def sample_points(low, high, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -316,6 +398,6 @@ def load_agent(agent, table) -> None:
     agent.state.W[0, :] = table
 
 
-__all__ = ["CLONE_VALUE", "ClonedTable", "Rollouts", "action_votes", "by_experience", "by_knowledge",
-           "clone_policy", "ebp_exemplars", "initial_state", "load_agent", "record_rollouts", "sample_points",
-           "table_from_values"]
+__all__ = ["CLONE_VALUE", "MAX_PASSES", "MAX_RECORDS", "ClonedTable", "Rollouts", "action_votes", "by_experience", "by_knowledge",
+           "clone_policy", "clone_prototypes", "ebp_exemplars", "initial_state", "load_agent", "record_rollouts",
+           "record_subsample", "sample_points", "table_from_values"]

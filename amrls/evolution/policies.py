@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from amrls.features.encoders import boxes_162
+from amrls.features.encoders import boxes_162, nearest_point
 from amrls.utils.jit import kernel
 
 EBP, LCBP, PCBP, BOXES = 0, 1, 2, 3
@@ -120,22 +120,11 @@ def nearest_exemplar(genome, n_exemplars, obs, scale):
     Ties go to the lowest index. Squared distances are compared, each one
     summed over the variables in order as ``(s_j·scale_j − obs_j·scale_j)²``,
     the arithmetic of the evaluator's prepared exemplars (:func:`prepare_ebp`),
-    so both find the same exemplar.
+    so both find the same exemplar. The search is
+    :func:`amrls.features.encoders.nearest_point` over the genome's rows (the
+    prototype feature map's, so a map over the exemplars finds the same one).
     """
-    d = obs.shape[0]
-    width = d + 1
-    best = 0
-    best_dist = np.inf
-    for i in range(n_exemplars):
-        base = i * width
-        dist = 0.0
-        for j in range(d):
-            diff = genome[base + j] * scale[j] - obs[j] * scale[j]
-            dist += diff * diff
-        if dist < best_dist:
-            best_dist = dist
-            best = i
-    return best
+    return nearest_point(genome, obs.shape[0] + 1, n_exemplars, obs, scale)
 
 
 @kernel

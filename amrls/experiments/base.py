@@ -273,5 +273,7 @@ def trained_agent(spec, state, run: int, features, n_actions: int):
 
     agent = AMRLSAgent(spec, features.n_features, n_actions, featurize=features.encode, n_active=features.n_active)
     for name in ("W", "rho", "weights", "weight_memory", "rng"):
-        getattr(agent.state, name)[0] = getattr(state, name)[run]
+        value = getattr(state, name)[run]
+        # W of a batch whose runs had maps of different sizes is as wide as the largest; the rest is unused
+        getattr(agent.state, name)[0] = value[..., :features.n_features] if name == "W" else value
     return agent

@@ -15,13 +15,19 @@ altitude). Every run of study ``altitude-hgatdrl`` is one HGATDRL pipeline
    uniform in ±100 ft (the random start of §4.1.5's evaluation), drawn once per run.
 2. **Cloning** (§4.3): the best policy's exemplars and its rollouts from those
    starts into a table over Table 5.16's 15,552 sections
-   (:func:`amrls.evolution.cloning.clone_policy`, value 1 for the cloned action).
+   (:func:`amrls.evolution.cloning.clone_policy`, value 1 for the cloned action);
+   and, the other reading of §4.3 (conditions labelled ``…, prototype cells``),
+   into a table whose states are the exemplars and recorded states themselves
+   (:func:`amrls.evolution.cloning.clone_prototypes`: nearest-prototype cells, the
+   EBP's distance scaling, :data:`MAX_RECORDS` records spread along the rollouts
+   plus those the condensing adds).
 3. **On-line TD** (§4.4): SARSA(λ) from the cloned table for :data:`EPISODES`
    episodes from the nominal start (+100 ft), each until failure or the task's
    success length (5,000 steps): alone at λ = 0.8, 0.5, 0.3, and AMRLS of the
    three (WMV, the pitch section's rule for aggregation of λ; §5.5.2 does not
    name the rule). Run ``r`` of every condition starts from the same GARL policy
-   (a shared GARL stream), so the conditions differ only in what the TD phase does.
+   (a shared GARL stream), so the conditions differ only in what the TD phase does;
+   a prototype-cell condition also learns on its sections twin's random stream.
 
 After training, each run's controllers fly :data:`FLIGHT_SECONDS` s from +100 ft
 (:func:`amrls.envs.altitude_lqr.rollout`, as the altitude section flies its
@@ -40,7 +46,6 @@ replacing traces, ε-greedy with ε = 0.05·0.95^episode, accumulative weights.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from functools import partial
 from pathlib import Path
@@ -51,7 +56,7 @@ from amrls.ensemble import EnsembleSpec
 from amrls.envs import altitude
 from amrls.envs import altitude_lqr as lqr
 from amrls.envs.protocol import get_task
-from amrls.evolution.cloning import clone_policy, initial_state
+from amrls.evolution.cloning import MAX_RECORDS, initial_state
 from amrls.evolution.evaluate import error_reward, return_fitness
 from amrls.evolution.garl import GARLConfig, TaskLandscape
 from amrls.evolution.hybrid import HybridRecords, evolve, hgatdrl
@@ -124,6 +129,18 @@ def conditions() -> dict[str, EnsembleSpec]:
 
 
 SINGLE, AMRLS = "HGATDRL SARSA(λ=0.8)", "AMRLS of HGATDRL (λ = 0.8, 0.5, 0.3)"
+PROTOTYPE_CELLS = ", prototype cells"
+"""The label suffix of a condition cloned into prototype cells (module docstring, step 2)."""
+SINGLE_P, AMRLS_P = SINGLE + PROTOTYPE_CELLS, AMRLS + PROTOTYPE_CELLS
+
+
+def study_conditions() -> dict:
+    """Every condition of the study: each of :func:`conditions` cloned into the sections, then each cloned into
+    prototype cells (on its sections twin's stream, so the two readings share GARL policies and random streams)."""
+    out = {label: partial(run_hybrid, spec) for label, spec in conditions().items()}
+    out.update({label + PROTOTYPE_CELLS: partial(run_hybrid, spec, clone_into="prototypes", stream_of=label)
+                for label, spec in conditions().items()})
+    return out
 
 # --------------------------------------------------------------------------- flights
 
@@ -153,9 +170,10 @@ def garl_controller(genome, scale):
     return lambda obs: policy_action(0, genome, np.ascontiguousarray(obs), scale, altitude.N_ACTIONS, work)
 
 
-def greedy_controller(spec: EnsembleSpec, state, run: int):
-    """Run ``run``'s greedy policy (its learned W, ρ, weights; its own stream for ties) as ``obs -> action``."""
-    return trained_agent(spec, state, run, FEATURES, altitude.N_ACTIONS).greedy_action
+def greedy_controller(spec: EnsembleSpec, state, run: int, features=None):
+    """Run ``run``'s greedy policy (its learned W, ρ, weights; its own stream for ties) as ``obs -> action``,
+    over ``features`` (default Table 5.16's sections)."""
+    return trained_agent(spec, state, run, FEATURES if features is None else features, altitude.N_ACTIONS).greedy_action
 
 
 @dataclass
@@ -183,27 +201,29 @@ class AltitudeHybridRecords(HybridRecords):
                 for f, x in zip(flights, failed)]
 
 
-def run_hybrid(spec: EnsembleSpec, *, runs: int, seed: int, stream: int, first_run: int, jobs: int | None
-               ) -> AltitudeHybridRecords:
-    """A batch of HGATDRL runs (module docstring), then every run's flights."""
+def run_hybrid(spec: EnsembleSpec, *, runs: int, seed: int, stream: int, first_run: int, jobs: int | None,
+               clone_into: str = "features", stream_of: str | None = None) -> AltitudeHybridRecords:
+    """A batch of HGATDRL runs (module docstring) cloned into the sections (``clone_into="features"``) or into
+    prototype cells (``"prototypes"``), then every run's flights; ``stream_of``: learn on that condition's
+    stream instead of the given one."""
     land = landscape(jobs)
-    rec = hgatdrl(spec, land, FEATURES, garl_config=garl_config(), runs=runs, max_episodes=EPISODES,
-                  episode_cap=SUCCESS_STEPS, success_steps=0, task=_task(NOMINAL), seed=seed, stream=stream,
-                  first_run=first_run, evolved=lambda r: _search(seed, r, jobs), clone_value=CLONE_VALUE, jobs=jobs,
-                  keep_state=True)
+    prototypes = clone_into == "prototypes"
+    stream = stream if stream_of is None else condition_stream(STUDY, stream_of)
+    rec = hgatdrl(spec, land, None if prototypes else FEATURES, garl_config=garl_config(), runs=runs,
+                  max_episodes=EPISODES, episode_cap=SUCCESS_STEPS, success_steps=0, task=_task(NOMINAL), seed=seed,
+                  stream=stream, first_run=first_run, evolved=lambda r: _search(seed, r, jobs),
+                  clone_value=CLONE_VALUE, jobs=jobs, keep_state=True, clone_into=clone_into,
+                  max_records=MAX_RECORDS)
     scale = land.scale
+    maps = [c.feature_map if prototypes else FEATURES for c in rec.cloned_tables]
     garl = [fly(NOMINAL, garl_controller(rec.garl_genomes[k], scale)) for k in range(runs)]
-    cloned = []
-    for k in range(runs):  # the cloned table again (a few compiled rollouts), flown before any TD update
-        search = _search(seed, first_run + k, jobs)
-        table = clone_policy(land.task, search.best, FEATURES, starts=search.starts, max_steps=GARL_STEPS,
-                             scale=scale, value=CLONE_VALUE).W
-        cloned.append(fly(NOMINAL, greedy_controller(spec, initial_state(spec, table, runs=1,
-                                                                         n_actions=altitude.N_ACTIONS), 0)))
-    nominal = [fly(NOMINAL, greedy_controller(spec, rec.state, k)) for k in range(runs)]
-    changed = [fly(CHANGED, greedy_controller(spec, rec.state, k)) for k in range(runs)]
+    cloned = [fly(NOMINAL, greedy_controller(spec, initial_state(spec, c.W, runs=1, n_actions=altitude.N_ACTIONS),
+                                             0, fmap))  # flown before any TD update
+              for c, fmap in zip(rec.cloned_tables, maps)]
+    nominal = [fly(NOMINAL, greedy_controller(spec, rec.state, k, maps[k])) for k in range(runs)]
+    changed = [fly(CHANGED, greedy_controller(spec, rec.state, k, maps[k])) for k in range(runs)]
     base = {f.name: getattr(rec, f.name) for f in fields(HybridRecords)}
-    base["state"] = None
+    base["state"] = base["cloned_tables"] = None
 
     def pack(flights):
         return np.stack([flight_array(f) for f in flights]), np.array([f.failed_at for f in flights])
@@ -215,9 +235,9 @@ def run_hybrid(spec: EnsembleSpec, *, runs: int, seed: int, stream: int, first_r
 
 STUDIES = {
     STUDY: Study(STUDY, f"HGATDRL on the 747 altitude task: GARL (EBP, Eq. 4.1) → cloning into Table 5.16's "
-                 f"sections → SARSA(λ) for {EPISODES} episodes, λ = 0.8, 0.5, 0.3 alone and as AMRLS (WMV)",
-                 lambda: {label: partial(run_hybrid, spec) for label, spec in conditions().items()},
-                 default_runs=RUNS),
+                 f"sections, or into prototype cells (the exemplars' and recorded states) → SARSA(λ) for "
+                 f"{EPISODES} episodes, λ = 0.8, 0.5, 0.3 alone and as AMRLS (WMV)",
+                 study_conditions, default_runs=RUNS),
 }
 
 # --------------------------------------------------------------------------- step responses and summaries
@@ -233,14 +253,18 @@ def _learning_records(exp_id: str, label: str, rec: AltitudeHybridRecords) -> li
 
 
 GARL_ROW, CLONED_ROW = "GARL (EBP), frozen", "cloned table, before TD"
+CLONED_P_ROW = CLONED_ROW + PROTOTYPE_CELLS
 CLASSICAL = ("LQR, 15 angles", "LQI, 15 angles")
 """The altitude section's classical controllers set beside the learned ones (:func:`classical_flights`)."""
 
 
-def _garl_records(exp_id: str, rec: AltitudeHybridRecords, cloned: bool = False) -> list[Record]:
+def _garl_records(exp_id: str, rec: AltitudeHybridRecords, cloned: bool = False, prototypes=None) -> list[Record]:
+    """GARL's flights (and the cloned table's of ``rec``, and of the prototype-cell records ``prototypes``)."""
     out = step_rows(exp_id, GARL_ROW, rec.rollouts("garl"))
     if cloned:
         out += step_rows(exp_id, CLONED_ROW, rec.rollouts("cloned"))
+    if prototypes is not None:
+        out += step_rows(exp_id, CLONED_P_ROW, prototypes.rollouts("cloned"))
     return out
 
 
@@ -269,7 +293,8 @@ def _summary(kind: str):
         if kind == "4.8":
             rows = _garl_records(exp.id, study[SINGLE])
         elif kind == "4.10":
-            rows = _garl_records(exp.id, study[SINGLE], cloned=True) + _learned_records(exp.id, study, [SINGLE])
+            rows = (_garl_records(exp.id, study[SINGLE], cloned=True, prototypes=study.get(SINGLE_P))
+                    + _learned_records(exp.id, study, [label for label in (SINGLE, SINGLE_P) if label in study]))
         elif kind == "5.20":
             rows = _learned_records(exp.id, study, list(study))
         else:
@@ -294,12 +319,15 @@ def _figures(kind: str):
         elif kind == "4.10":
             cols = {GARL_ROW: study[SINGLE].rollouts("garl"), CLONED_ROW: study[SINGLE].rollouts("cloned"),
                     SINGLE: study[SINGLE].rollouts()}
+            if SINGLE_P in study:
+                cols.update({CLONED_P_ROW: study[SINGLE_P].rollouts("cloned"), SINGLE_P: study[SINGLE_P].rollouts()})
             title = "Fig. 4.10: the altitude system under HGATDRL (GARL → cloning → SARSA(λ)), beside its GARL policy"
         elif kind == "5.20":
             cols = {label: rec.rollouts() for label, rec in study.items()}
             title = "Fig. 5.20: AMRLS of three HGATDRL SARSA(λ) learners (λ = 0.8, 0.5, 0.3), and each alone"
         else:
-            cols = {AMRLS + ", nominal A": study[AMRLS].rollouts(), AMRLS + ", changed A": study[AMRLS].rollouts("changed")}
+            cols = {f"{label}, {which} A": study[label].rollouts(key) for label in (AMRLS, AMRLS_P) if label in study
+                    for which, key in (("nominal", ""), ("changed", "changed"))}
             title = "Fig. 5.22: the AMRLS-of-HGATDRL controller on the changed A matrix of §5.5.2"
         return [altitude_panels(out_dir / f"figure-{kind}.png", cols, title, reference, "LQI, 15 angles")]
     return figures

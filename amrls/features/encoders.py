@@ -33,6 +33,8 @@ The encoders
   mapped into a physical memory of size m by the Fibonacci hash.
 * :func:`sections` — the cell of a product of per-variable sections with given
   boundaries (Table 5.16's divisions of the altitude task, §5.5.2).
+* :func:`prototypes` — the cell of the nearest of given prototype states (a
+  nearest-prototype partition: §4.3's table whose states are the exemplars').
 * :func:`encode` — one dispatcher over all kinds driven by integer codes and
   parameter arrays, so a compiled loop can give each learner its own map.
 """
@@ -54,12 +56,13 @@ TILES = 3
 HASHED_TILES = 4
 CMAC = 5
 SECTIONS = 6
+PROTOTYPES = 7
 
 # Columns of a map's integer parameter row (``FeatureMap.param_arrays``).
 I_DIM = 0  # number of observation components the map reads
 I_N_PARTITIONS = 1  # N_p (grid, tiles)
 I_N_TILINGS = 2  # N_t (tiles, hashed_tiles); 1 for the one-feature maps
-I_SIZE = 3  # n_states (tabular) or table_size (hashed_tiles, cmac)
+I_SIZE = 3  # n_states (tabular), table_size (hashed_tiles, cmac) or the prototypes' number
 I_OFFSETS = 4  # tiles: 0 uniform offsets (§3.4.9), 1 tiles3's asymmetric offsets
 N_INT_PARAMS = 5
 
@@ -430,6 +433,51 @@ def sections(obs, d, edges, out):
     return 1
 
 
+@kernel(inline="always")
+def nearest_point(points, width, n, obs, scale):
+    """Index of the point nearest to ``obs`` of ``n`` points stored ``width`` numbers apart in ``points`` (a
+    point's first ``len(obs)`` numbers are its coordinates), by the squared Euclidean distance after multiplying
+    by ``scale``; ties go to the lowest index.
+
+    Each distance is summed over the variables in order as ``(p_j·scale_j − obs_j·scale_j)²``: the EBP's
+    nearest-exemplar rule (§4.1.2; :func:`amrls.evolution.policies.nearest_exemplar` is this over a genome's
+    rows, ``width = d + 1``), so a prototype map over an EBP's exemplars picks the policy's exemplar.
+    A NaN ``obs`` (every distance NaN) gives 0.
+    """
+    d = obs.shape[0]
+    best = 0
+    best_dist = np.inf
+    for i in range(n):
+        base = i * width
+        dist = 0.0
+        for j in range(d):
+            diff = points[base + j] * scale[j] - obs[j] * scale[j]
+            dist += diff * diff
+        if dist < best_dist:
+            best_dist = dist
+            best = i
+    return best
+
+
+@kernel
+def prototypes(obs, d, n, params, out):
+    """The cell of the nearest prototype: one feature per prototype state, ``obs``'s the index of its nearest.
+
+    ``params`` is ``[scale_0 … scale_(d−1), p_0 … p_(n−1)]`` with each prototype ``p_i`` its ``d``
+    coordinates (the layout of ``FeatureMap.param_arrays`` for kind ``prototypes``); the distance is
+    :func:`nearest_point`'s (the EBP's scaled Euclidean one, ties to the first prototype). A linear search
+    (no scratch buffer: encoders do not allocate), so it costs ``O(n·d)`` a step. Returns 1, or 0 when a
+    component of ``obs`` is NaN.
+    """
+    if out.shape[0] < 1:
+        return -1
+    for j in range(d):
+        if obs[j] != obs[j]:
+            return 0
+    out[0] = nearest_point(params[d:], d, n, obs[:d], params[:d])
+    return 1
+
+
 @kernel
 def encode(kind, int_params, float_params, obs, out):
     """Encode ``obs`` with the map described by ``(kind, int_params, float_params)``; returns the count.
@@ -438,7 +486,8 @@ def encode(kind, int_params, float_params, obs, out):
     ``compile_feature_maps``). ``int_params``: ``[d, N_p, N_t, size, offsets]`` (columns
     ``I_DIM, I_N_PARTITIONS, I_N_TILINGS, I_SIZE, I_OFFSETS``). ``float_params``: ``low[0..d)``
     then ``high[0..d)`` for grid, tiles and cmac, ``scale[0..d)`` for hashed tiles,
-    each variable's section count and boundaries for sections (:func:`sections`), unused for tabular and boxes; a longer (padded) row is fine. ``obs`` is a
+    each variable's section count and boundaries for sections (:func:`sections`), the scale then the
+    prototypes for prototypes (:func:`prototypes`), unused for tabular and boxes; a longer (padded) row is fine. ``obs`` is a
     float64 array: the state index at ``obs[0]`` for tabular, ``(x, ẋ, θ, θ̇)``
     for boxes.
     """
@@ -461,6 +510,8 @@ def encode(kind, int_params, float_params, obs, out):
                     int_params[I_N_PARTITIONS], int_params[I_SIZE], out)
     if kind == SECTIONS:
         return sections(obs, d, float_params, out)
+    if kind == PROTOTYPES:
+        return prototypes(obs, d, int_params[I_SIZE], float_params, out)
     return -1
 
 

@@ -69,6 +69,9 @@ FEATURE_KINDS: dict[str, FeatureKind] = {
                         "low, high from the space's bounds", ("albus_cmac",)),
     "sections": FeatureKind(enc.SECTIONS, "the cell of a product of sections, each variable cut at its own "
                             "boundaries (Table 5.16 of §5.5.2)", ("edges",), aliases=("divisions",)),
+    "prototypes": FeatureKind(enc.PROTOTYPES, "the cell of the nearest prototype state (scaled Euclidean distance, "
+                              "ties to the first): a table whose states are given states, as §4.3's exemplars",
+                              ("states", "scale"), aliases=("nearest_prototype", "exemplars")),
 }
 KINDS = tuple(FEATURE_KINDS)
 KIND_CODES = {name: kind.code for name, kind in FEATURE_KINDS.items()}  # name -> encoder code
@@ -144,10 +147,15 @@ class FeatureMap:
         cmac: ``m_n``, the neighbours (layers) an input activates.
     scale:
         hashed_tiles: tiles per unit of each observation component (a tile is
-        ``1/scale[j]`` wide), as tiles3 is called with ``obs · scale``.
+        ``1/scale[j]`` wide), as tiles3 is called with ``obs · scale``;
+        prototypes: what each component is multiplied by before distances are
+        taken (the EBP's distance scaling, §4.1.2).
     table_size:
         hashed_tiles, cmac: the size ``m`` of the physical memory the tiles
         are hashed into (≤ 2^31 − 1).
+    states:
+        prototypes: the prototype states, one row of ``dim`` numbers each (``N ≥ 1`` rows, finite); an
+        observation's one active feature is the index of its nearest (:func:`amrls.features.encoders.prototypes`).
     edges:
         sections: per observation component, its increasing section
         boundaries ``(e_0, …, e_n)`` (n sections, ``[e_c, e_(c+1))``, the last
@@ -170,6 +178,7 @@ class FeatureMap:
     table_size: int | None = None
     edges: tuple[tuple[float, ...], ...] | None = None
     offsets: str | None = None
+    states: tuple[tuple[float, ...], ...] | None = None
 
     def __post_init__(self) -> None:
         kind = resolve_kind(self.kind)
@@ -213,7 +222,8 @@ class FeatureMap:
         if "scale" in params:
             scale = _vector("scale", self.scale)
             if any(s <= 0 for s in scale):
-                raise ValueError(f"scale (tiles per unit) must be > 0 in every dimension, got {list(scale)}")
+                what = "the distance scaling" if kind == "prototypes" else "scale (tiles per unit)"
+                raise ValueError(f"{what} must be > 0 in every dimension, got {list(scale)}")
             object.__setattr__(self, "scale", scale)
         if "table_size" in params:
             object.__setattr__(
@@ -221,6 +231,13 @@ class FeatureMap:
             )
         if "edges" in params:
             object.__setattr__(self, "edges", _edges(self.edges))
+        if "states" in params:
+            points = _prototypes(self.states, len(self.scale))
+            object.__setattr__(self, "states", tuple(tuple(row) for row in points.tolist()))
+            # the encoder's parameter row, built once: Python encoding reads it every step (greedy flights)
+            floats = np.concatenate([np.asarray(self.scale), points.reshape(-1)])
+            floats.flags.writeable = False
+            object.__setattr__(self, "_prototype_floats", floats)
         if ("n_partitions" in params or "edges" in params) and self.n_features > MAX_FEATURES:  # N_p^d grows fast; a hash has table_size
             raise ValueError(
                 f"this {kind} map has {self.n_features} features, more than the {MAX_FEATURES} a learner can index "
@@ -242,6 +259,8 @@ class FeatureMap:
             return CARTPOLE_DIM
         if self.kind == "sections":
             return len(self.edges)
+        if self.kind == "prototypes":
+            return len(self.scale)
         return len(self.scale if self.kind == "hashed_tiles" else self.low)
 
     @property
@@ -261,6 +280,8 @@ class FeatureMap:
             return self.n_tilings * (self.n_partitions + 1) ** self.dim
         if self.kind == "sections":
             return math.prod(len(e) - 1 for e in self.edges)
+        if self.kind == "prototypes":
+            return len(self.states)
         return self.table_size
 
     @property
@@ -280,6 +301,8 @@ class FeatureMap:
             return f"tiles(N_t={self.n_tilings}, N_p={self.n_partitions}{', asymmetric' if self.offsets else ''})"
         if self.kind == "sections":
             return "sections(" + "×".join(str(len(e) - 1) for e in self.edges) + ")"
+        if self.kind == "prototypes":
+            return f"prototypes({len(self.states)})"
         if self.kind == "cmac":
             return f"cmac(m_n={self.n_tilings}, sections={self.n_partitions}, m={self.table_size})"
         return f"hashed_tiles(N_t={self.n_tilings}, m={self.table_size})"
@@ -293,15 +316,18 @@ class FeatureMap:
         and ``size = n_states`` (tabular) or ``table_size`` (hashed_tiles, cmac), else 0.
         ``float_params`` (float64): ``low + high`` (length 2d) for grid, tiles and cmac,
         ``scale`` (length d) for hashed_tiles, ``[n_0, e_0 … e_n0, n_1, …]`` for sections
-        (:func:`amrls.features.encoders.sections`), a single 0 for tabular and boxes.
+        (:func:`amrls.features.encoders.sections`), ``scale`` then the prototypes row by row (length
+        d + N·d) for prototypes, a single 0 for tabular and boxes.
         """
         ints = np.zeros(enc.N_INT_PARAMS, dtype=np.int64)
         ints[enc.I_DIM] = self.dim
         ints[enc.I_N_PARTITIONS] = self.n_partitions or 0
         ints[enc.I_N_TILINGS] = self.n_active
-        ints[enc.I_SIZE] = self.n_states or self.table_size or 0  # a kind takes at most one of them
+        ints[enc.I_SIZE] = self.n_states or self.table_size or (self.states and len(self.states)) or 0
         ints[enc.I_OFFSETS] = TILE_OFFSETS[self.offsets or "uniform"]
-        if self.low is not None:
+        if self.states is not None:
+            floats = self._prototype_floats.copy()
+        elif self.low is not None:
             floats = np.array(self.low + self.high, dtype=np.float64)
         elif self.scale is not None:
             floats = np.array(self.scale, dtype=np.float64)
@@ -360,6 +386,8 @@ class FeatureMap:
             count = enc.cmac(x, low, high, self.n_tilings, self.n_partitions, self.table_size, out)
         elif self.kind == "sections":
             count = enc.sections(x, self.dim, self.param_arrays()[1], out)
+        elif self.kind == "prototypes":
+            count = enc.prototypes(x, self.dim, self.n_features, self._prototype_floats, out)
         else:
             count = enc.hashed_tiles(x, np.array(self.scale), self.n_tilings, self.table_size, out)
         if count < 0:  # cannot happen: out is sized from n_active
@@ -374,7 +402,7 @@ class FeatureMap:
         data: dict = {"kind": self.kind}
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "edges" and value is not None:
+            if f.name in ("edges", "states") and value is not None:
                 data[f.name] = [list(e) for e in value]
             elif f.name != "kind" and value is not None:
                 data[f.name] = list(value) if isinstance(value, tuple) else value
@@ -423,6 +451,12 @@ class FeatureMap:
     def sections(cls, edges) -> "FeatureMap":
         """Each variable cut at its own boundaries: ``edges[j] = (e_0, …, e_n)`` for component j (Table 5.16)."""
         return cls("sections", edges=edges)
+
+    @classmethod
+    def prototypes(cls, states, scale) -> "FeatureMap":
+        """One cell per prototype state (``states (N, d)``), an observation's the nearest after ``× scale``
+        (§4.3's table whose states are the exemplars'; :func:`amrls.evolution.cloning.clone_prototypes`)."""
+        return cls("prototypes", states=states, scale=scale)
 
     @property
     def conceptual_size(self) -> int:
@@ -523,6 +557,21 @@ def _edges(value) -> tuple[tuple[float, ...], ...]:
     return tuple(edges)
 
 
+def _prototypes(value, d: int) -> np.ndarray:
+    """Validate a prototypes map's states: ``(N, d)`` finite numbers, ``N ≥ 1``; one line naming the fault."""
+    try:
+        points = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"prototype states must be rows of {d} numbers") from None
+    if points.ndim != 2 or points.shape[0] == 0 or points.shape[1] != d:
+        raise ValueError(f"prototype states must be a non-empty (N, {d}) array (the scale has {d} components), "
+                         f"got shape {points.shape}")
+    if not np.isfinite(points).all():
+        bad = int(np.argwhere(~np.isfinite(points))[0, 0])
+        raise ValueError(f"prototype states must be finite; state {bad} is {points[bad].tolist()}")
+    return points
+
+
 def _build(kind: str, params: dict) -> FeatureMap:
     allowed = {f.name for f in fields(FeatureMap)} - {"kind"}
     unknown = set(params) - allowed
@@ -576,7 +625,7 @@ def feature_map_for_box(space, kind: str, **params) -> FeatureMap:
         if d != CARTPOLE_DIM:
             raise ValueError(f"Barto's boxes read the cart-pole state (x, ẋ, θ, θ̇); this space has {d} components")
         return _build(kind, params)
-    if kind == "sections":  # its boundaries are its own, not the space's
+    if kind in ("sections", "prototypes"):  # its boundaries (or states) are its own, not the space's
         fmap = _build(kind, params)
         if fmap.dim != d:
             raise ValueError(f"the map reads {fmap.dim} components but the observation space has {d}")
