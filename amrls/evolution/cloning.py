@@ -312,7 +312,7 @@ def clone_prototypes(task: Task | str, genome, *, scale, starts=None, max_steps:
     neighbour rule (1968) in passes, every recorded step whose nearest prototype's action is not the one the
     policy took there is added too, until there is none (at most :data:`MAX_PASSES` passes). So the table
     keeps "the records" in the sense that matters — its greedy policy takes the recorded action at every
-    recorded step — with a fraction of the states (about a third on the altitude task), dense where the
+    recorded step — with a fraction of the states (11–53 % of them on the altitude study), dense where the
     policy switches actions. A recorded state equal to an earlier prototype is never nearest (ties go to the
     first) and its cell stays unreached.
     """

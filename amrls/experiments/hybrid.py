@@ -339,34 +339,44 @@ SETTINGS_NOTE = (
     f"{GENERATIONS} generations, fitness Eq. (4.1) with REWARD = {REWARD:g} and h_limit = 300 ft over up to "
     f"{GARL_STEPS} steps, mean of {GARL_STARTS} start altitudes uniform in ±100 ft. Cloning (§4.3): the frozen "
     "policy's exemplars and its rollouts from those starts into Table 5.16's 15,552 sections, value 1 for the "
-    f"cloned action (share of the cell's pairs). On-line: SARSA(λ), α = {ALPHA}, γ = {GAMMA}, {TRACES} traces, "
+    "cloned action (share of the cell's pairs); or ('prototype cells') into cells that are the exemplars and "
+    f"{MAX_RECORDS} recorded states spread along the rollouts plus the recorded states where the table's action "
+    "would differ from the policy's (nearest prototype, the EBP's distance scaling), value 1 for each prototype's "
+    f"action. On-line: SARSA(λ), α = {ALPHA}, γ = {GAMMA}, {TRACES} traces, "
     f"ε = 0.05·0.95^episode, {EPISODES} episodes from +100 ft (each until failure or 5,000 steps); AMRLS: WMV of "
     "λ = 0.8, 0.5, 0.3, accumulative weights. Run r of every condition starts from the same GARL policy. Flights: "
     f"{FLIGHT_SECONDS:g} s from +100 ft, greedy, the task's 40-s deadline lifted; 'holds' = no rule of the task broken."
 )
 
 MEASURED = (
-    "Measured (10 runs, seed 0; the dissertation prints curves, no numbers). GARL (EBP, N_c = 20, 30 generations): "
-    "Eq. (4.1) fitness 2,483 ± 385 (at most ≈ 3,000); 1 of its 10 flights holds (overshoot 25 %, 2 % settling "
-    "21.9 s, steady-state error 2.0 %, ζ = 0.40); 6 more stay inside the limits for 40 s but are not within 10 ft "
-    "at the deadline, 3 break a limit (29–66 s). The cloned table (137–325 of the 15,552 sections get a value) "
-    "flown before any TD update: 1 of 10 holds, 5 break a limit (18–66 s). After 50 on-line SARSA(λ) episodes no "
-    "flight of any condition holds: λ = 0.8, 0.5, 0.3 and AMRLS break a limit in 8, 8, 9 and 9 of 10 flights, "
-    "half of them within 6 s; no on-line episode of λ = 0.8, 0.5 or AMRLS succeeded (λ = 0.3: 1.8 % of "
-    "episodes); episodes last 915, 782, 1,011 and 908 steps on average. Classical, same measurement: LQI on the "
-    "15 angles holds with overshoot 11.8 %, settling 38.9 s, steady-state error 0.7 %, ζ = 0.56; LQR on the 15 "
-    "angles overshoot 10 %, settling 63.9 s, error 4.7 %."
+    "Measured (10 runs, seed 0; the dissertation prints curves, no numbers; a flight 'breaks a limit' when a state "
+    "leaves its limit within its 100 s). GARL (EBP, N_c = 20, 30 generations): Eq. (4.1) fitness 2,483 ± 385 (at "
+    "most ≈ 3,000); 1 of its 10 flights holds (overshoot 25 %, 2 % settling 21.9 s, steady-state error 2.0 %, "
+    "ζ = 0.40); 6 more stay inside the limits but are not within 10 ft at 40 s, 3 break a limit (29–66 s). "
+    "Sections reading (137–325 of the 15,552 sections get a value): the cloned table flown before any TD update "
+    "holds in 0 of 10 flights and breaks a limit in 5; after 50 on-line SARSA(λ) episodes no flight holds, "
+    "λ = 0.8, 0.5, 0.3 and AMRLS break a limit in 8, 10, 10 and 9 of 10 flights; no on-line episode succeeds "
+    "(5,000 steps), episodes last 883, 836, 939 and 908 steps on average. Prototype-cell reading (the 100 "
+    "exemplars and 992–5,808 of the 8,245–12,000 recorded states, 1,092–5,908 cells): the cloned table before TD "
+    "holds in 1 of 10 (run 3; overshoot 17 %, settling 99 s, error 2.5 %) and breaks a limit in none; after TD "
+    "λ = 0.8, 0.5, 0.3 each hold in 1 of 10 (run 3 again; overshoot 22, 12.7, 19.6 %, settling 98.1, 98.2, "
+    "98.8 s, steady-state error 1.7, 5.4, 1.0 %) and break a limit in 5, 5, 4; AMRLS holds in none and breaks a "
+    "limit in 4; 6.4–7.4 % of on-line episodes succeed, episodes last 1,951–2,120 steps on average. Classical, "
+    "same measurement: LQI on the 15 angles holds with overshoot 11.8 %, settling 38.9 s, steady-state error "
+    "0.7 %, ζ = 0.56; LQR on the 15 angles overshoot 10 %, settling 63.9 s, error 4.7 %."
 )
 WHY = (
-    " Not reproduced: 'HGATDRL converges faster and with less overshoot than the GARL controller' (ours holds in 0 "
-    "of 10 flights against GARL's 1) and 'AMRLS of HGATDRL lowers the steady-state error' (no AMRLS flight holds, "
-    "so there is no steady state to measure). Why, as far as we can tell: Table 5.16's sections are coarse beside "
-    "the exemplars, so a cell collects pairs of several actions (the majority is kept) and the cells the policy "
-    "never visited hold Q = 0 for every action, where greedy ties draw a random elevator angle — the cloned "
-    "table's δ_e chatters over the full ±5° (figure-4.10) where the GARL policy's does not; the 50 TD episodes do "
-    "not repair it. A reading we did not implement: §4.3's 'the state of the exemplar is the state of the "
-    "Q-value table' and 'enlarge the table by adding the records' may mean a case-based table whose states are "
-    "the exemplars and recorded states themselves (nearest-exemplar cells), not a fixed grid."
+    " Not reproduced by either reading: 'HGATDRL converges faster and with less overshoot than the GARL "
+    "controller' (sections: 0 of 10 flights hold against GARL's 1; prototype cells: 1 of 10 holds, with less "
+    "overshoot than GARL's one holding flight, 22 % against 25 %, but it is another run's flight and settles in "
+    "98 s against 21.9 s) and 'AMRLS of HGATDRL lowers the steady-state error' (no AMRLS flight of either reading "
+    "holds, so there is no steady state to measure). Why the sections lose the policy: Table 5.16's sections are "
+    "coarse beside the exemplars, so a cell collects pairs of several actions (the majority is kept) and the "
+    "cells the policy never visited hold Q = 0 for every action, where greedy ties draw a random elevator angle. "
+    "The prototype cells keep it — the cloned table takes the recorded action at every recorded step, and with "
+    "the exemplars alone its flights are GARL's, bit for bit — and the on-line phase then keeps more flights "
+    "inside the limits, but 50 SARSA(λ) episodes from one start (+100 ft) do not turn GARL's flights that miss "
+    "the 10-ft band at 40 s into flights that hold."
 )
 
 EXPERIMENTS = [
@@ -378,7 +388,8 @@ EXPERIMENTS = [
                (STUDY,), _summary("5.20"), _figures("5.20"), notes=SETTINGS_NOTE, comparison=MEASURED + WHY),
     Experiment("figure-5.22", "Altitude: the AMRLS-of-HGATDRL controller on the changed A", "§5.5.2, Figure 5.22",
                (STUDY,), _summary("5.22"), _figures("5.22"), notes=SETTINGS_NOTE,
-               comparison=MEASURED + " On the changed A no flight of any condition holds either: the more damped "
-               "model (a33 = −4.41) keeps most of them inside the limits (1–3 of 10 break one) but none within 10 ft at "
-               "40 s; the LQR on the 15 angles holds there (overshoot 1 %, error 2 %), the LQI does not." + WHY),
+               comparison=MEASURED + " On the changed A no flight of any condition of either reading holds: the "
+               "more damped model (a33 = −4.41) keeps most of them inside the limits (0–2 of 10 break one) but none "
+               "within 10 ft at 40 s; the LQR on the 15 angles holds there (overshoot 1 %, error 2 %), the LQI does "
+               "not." + WHY),
 ]
