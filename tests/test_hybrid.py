@@ -1,6 +1,7 @@
 """Experience cloning (§4.3) and HGATDRL (§4.4): hand-made exemplars into the expected Q-table, rollouts as GARL
 evaluates them, Eq. (4.1)'s fitness, the knowledge and experience rules, and bad input as one line."""
 
+import json
 import sys
 from pathlib import Path
 
@@ -235,3 +236,9 @@ def test_cli_clone_into_is_a_choice(capsys):
 
     assert main(["hybrid", "--env", "altitude", "--clone-into", "grid"]) == 2
     assert "'grid' is not one of 'features', 'prototypes'" in capsys.readouterr().err
+    assert main(["hybrid", "--env", "altitude", "--error", "4:300", "--clone-into", "prototypes", "--max-records", "30",
+                 "--generations", "1", "--population", "4", "--exemplars", "10", "--starts", "1", "--garl-steps", "200",
+                 "--episodes", "1", "--max-steps", "100", "--jobs", "1"]) in (0, None)
+    out = json.loads(capsys.readouterr().out)
+    assert out["clone_into"] == "prototypes" and out["cloned_cells"] == out["cloned_pairs"]
+    assert 10 < out["cloned_cells"][0] <= 10 + 200  # the 10 exemplars, then some of the ≤ 200 records

@@ -398,6 +398,6 @@ def load_agent(agent, table) -> None:
     agent.state.W[0, :] = table
 
 
-__all__ = ["CLONE_VALUE", "MAX_PASSES", "MAX_RECORDS", "ClonedTable", "Rollouts", "action_votes", "by_experience", "by_knowledge",
-           "clone_policy", "clone_prototypes", "ebp_exemplars", "initial_state", "load_agent", "record_rollouts",
-           "record_subsample", "sample_points", "table_from_values"]
+__all__ = ["CLONE_VALUE", "MAX_PASSES", "MAX_RECORDS", "ClonedTable", "Rollouts", "action_votes", "by_experience",
+           "by_knowledge", "clone_policy", "clone_prototypes", "ebp_exemplars", "initial_state", "load_agent",
+           "record_rollouts", "record_subsample", "sample_points", "table_from_values"]

@@ -1,8 +1,8 @@
 """Feature maps: an observation → a short list of active binary features (Eq. 2.9, §2.2.2, §3.4.9).
 
 Compiled encoders live in :mod:`amrls.features.encoders` (``tabular``,
-``boxes_162``, ``uniform_grid``, ``tile_code``, ``hashed_tiles``, ``cmac``, ``sections`` and the
-dispatcher ``encode``); :class:`FeatureMap` describes one map in Python and
+``boxes_162``, ``uniform_grid``, ``tile_code``, ``hashed_tiles``, ``cmac``, ``sections``,
+``prototypes`` and the dispatcher ``encode``); :class:`FeatureMap` describes one map in Python and
 lowers it to the dispatcher's arrays; :data:`FEATURE_KINDS` names the kinds,
 their parameters and aliases. See docs/features.md.
 """
