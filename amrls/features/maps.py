@@ -132,8 +132,9 @@ class FeatureMap:
         A name in :data:`FEATURE_KINDS`: ``tabular`` (one-hot of a state
         index), ``boxes`` (Barto's 162 cart-pole boxes), ``grid`` (uniform
         grid), ``tiles`` (tile coding, §3.4.9), ``hashed_tiles`` (tiles3-style
-        hashed tilings) or ``cmac`` (Albus's CMAC with the Fibonacci hash,
-        §2.2.3 / §5.5.1), or one of their aliases (``tile``, ``hashed``, ...;
+        hashed tilings), ``cmac`` (Albus's CMAC with the Fibonacci hash,
+        §2.2.3 / §5.5.1), ``sections`` (Table 5.16) or ``prototypes`` (the
+        nearest of given states, §4.3), or one of their aliases (``tile``, ``hashed``, ...;
         ``FeatureKind.aliases``).
     n_states:
         tabular: the number of states (observations are indices ``0 .. n_states−1``).
