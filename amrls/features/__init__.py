@@ -1,8 +1,8 @@
 """Feature maps: an observation → a short list of active binary features (Eq. 2.9, §2.2.2, §3.4.9).
 
 Compiled encoders live in :mod:`amrls.features.encoders` (``tabular``,
-``boxes_162``, ``uniform_grid``, ``tile_code``, ``hashed_tiles``, ``cmac``, ``sections`` and the
-dispatcher ``encode``); :class:`FeatureMap` describes one map in Python and
+``boxes_162``, ``uniform_grid``, ``tile_code``, ``hashed_tiles``, ``cmac``, ``sections``,
+``prototypes`` and the dispatcher ``encode``); :class:`FeatureMap` describes one map in Python and
 lowers it to the dispatcher's arrays; :data:`FEATURE_KINDS` names the kinds,
 their parameters and aliases. See docs/features.md.
 """
@@ -18,6 +18,7 @@ from amrls.features.encoders import (
     I_SIZE,
     N_BOXES,
     SECTIONS,
+    PROTOTYPES,
     N_INT_PARAMS,
     TABULAR,
     TILES,
@@ -26,6 +27,8 @@ from amrls.features.encoders import (
     encode,
     hashed_tiles,
     sections,
+    prototypes,
+    nearest_point,
     tabular,
     tile_code,
     uniform_grid,
@@ -51,6 +54,7 @@ __all__ = [
     "BOXES",
     "CMAC",
     "SECTIONS",
+    "PROTOTYPES",
     "FEATURE_KINDS",
     "GRID",
     "HASHED_TILES",
@@ -80,6 +84,8 @@ __all__ = [
     "hashed_tiles",
     "resolve_kind",
     "sections",
+    "prototypes",
+    "nearest_point",
     "tabular",
     "tile_code",
     "uniform_grid",
