@@ -26,6 +26,7 @@ nav:
       - results/cartpole.md
       - results/mountain-car.md
       - results/pitch.md
+      - results/garl.md
       - results/altitude.md
       - results/hybrid.md
       - results/league.md
