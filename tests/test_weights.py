@@ -328,3 +328,23 @@ def test_new_methods_run_in_the_compiled_maze_loop(method):
         assert w.sum(axis=1) == pytest.approx([3.0, 3.0]) and np.ptp(w, axis=1).min() > 0.01
     else:  # min-max scaled credits: the worst-credited learner is at the floor, the best at 1 + floor
         assert w.min(axis=1) == pytest.approx([1e-3, 1e-3]) and w.max(axis=1) == pytest.approx([1.001, 1.001])
+
+
+def test_hedge_leaves_a_lone_learners_weight_alone():
+    """One learner: Hedge's step is skipped (rescaled to the same total, the weight would only pick up the
+    rescaling's rounding), so the weight stays exactly its initial value, and the run is the fixed-weight run."""
+    from amrls.bench import EXPLORATION
+    from amrls.ensemble import EnsembleSpec
+    from amrls.envs.maze import load_maze
+    from amrls.learners import LearnerSpec
+    from amrls.runner.maze import run_maze
+    from amrls.weights import WeightSpec
+
+    maze = load_maze("amrls10x10")
+    runs = {}
+    for method in ("hedge", "fixed"):
+        spec = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.3, lam=0.8),), rule="wmv",
+                            weights=WeightSpec(method, initial=(1.5,)), exploration=EXPLORATION)
+        runs[method] = run_maze(spec, maze, runs=2, episodes=15, seed=4, jobs=1, keep_state=True)
+    assert np.array_equal(runs["hedge"].steps, runs["fixed"].steps)
+    assert (runs["hedge"].state.weights == 1.5).all()

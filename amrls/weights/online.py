@@ -173,7 +173,7 @@ def reward_credit(params, weights, votes, action, reward, memory, m):
 @kernel(inline='always')
 def record_td_error(method, memory, i, m, delta):
     """Keep learner i's TD error δ_i of this step for :func:`learn_weights` (hedge only; −1 marks a non-finite δ)."""
-    if method == HEDGE:
+    if method == HEDGE and m > 1:  # a lone learner's errors are never read (learn_weights)
         memory[M_AGREE + m + i] = abs(delta) if math.isfinite(delta) else -1.0
 
 
@@ -185,9 +185,10 @@ def learn_weights(method, params, weights, memory, m):
     ``w_i ← max(w_min, w_i exp(−η ℓ_i))``, then rescaled to the weights' total before
     the step (the scale the weighted rules see stays that of the initial weights;
     the floor, about ``w_min`` after the rescaling, lets a learner regain weight).
-    A no-op for the other methods.
+    A no-op for the other methods, and for a lone learner: rescaled to the total before the step, its
+    weight would stay its own (up to the rounding of that rescaling), and it decides alone anyway.
     """
-    if method != HEDGE:
+    if method != HEDGE or m == 1:
         return
     e0 = M_AGREE + m
     worst = 0.0
