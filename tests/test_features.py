@@ -765,3 +765,24 @@ class TestPrototypes:
             FeatureMap("prototypes", states=[[0.0]], scale=[1.0], low=[0.0])
         with pytest.raises(ValueError, match="has 2 components, this prototypes map expects 1"):
             FeatureMap.prototypes([[0.0]], [1.0]).encode([0.0, 1.0])
+
+
+def test_a_map_the_learners_share_is_encoded_once_and_copied():
+    """compile_feature_maps names each learner's first identical map; encode_learners copies its features, which
+    are the ones encoding the map again would give (equal maps built separately count as the same)."""
+    from amrls.features.encoders import encode, encode_learners
+    from amrls.features.maps import FeatureMap, compile_feature_maps
+
+    tiles = FeatureMap.tiles((-1.2, -0.07), (0.5, 0.07), 9, 10)
+    again = FeatureMap.tiles((-1.2, -0.07), (0.5, 0.07), 9, 10)
+    other = FeatureMap.tiles((-1.2, -0.07), (0.5, 0.07), 8, 10)
+    compiled = compile_feature_maps((tiles, other, again, other))
+    assert compiled.first_copy.tolist() == [0, 1, 0, 1]
+    active = np.full((4, 10), -1, dtype=np.int64)
+    counts = np.zeros(4, dtype=np.int64)
+    for obs in np.random.default_rng(0).uniform((-1.2, -0.07), (0.5, 0.07), (20, 2)):
+        assert encode_learners(compiled, obs, active, counts) == 1
+        for i in range(4):
+            alone = np.zeros(10, dtype=np.int64)
+            n = encode(compiled.kinds[i], compiled.int_params[i], compiled.float_params[i], obs, alone)
+            assert counts[i] == n == 10 and np.array_equal(active[i], alone)

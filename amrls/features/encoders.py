@@ -519,12 +519,21 @@ def encode(kind, int_params, float_params, obs, out):
 def encode_learners(features, obs, active, counts):
     """Every learner's active features of ``obs`` (its own map, a row of a ``CompiledFeatures``) into ``active``.
 
+    A map that an earlier learner has too (``features.first_copy``) is not
+    encoded again: its features are copied (an AMRLS's learners usually share
+    one map, and encoding is much of a step's cost on tiles or prototypes).
     Returns 1, or 0 when ``obs`` is not an observation of every map (an
     encoder refused it, or a tabular map got no valid state index).
     """
     ok = 1
     for i in range(features.kinds.shape[0]):
-        counts[i] = encode(features.kinds[i], features.int_params[i], features.float_params[i], obs, active[i])
+        j = features.first_copy[i]
+        if j < i:
+            counts[i] = counts[j]
+            for k in range(counts[j]):
+                active[i, k] = active[j, k]
+        else:
+            counts[i] = encode(features.kinds[i], features.int_params[i], features.float_params[i], obs, active[i])
         if counts[i] < 0 or (counts[i] == 0 and features.kinds[i] == TABULAR):
             ok = 0
     return ok

@@ -475,7 +475,10 @@ class CompiledFeatures(NamedTuple):
     ``n_active (m,)`` int64. Learner i featurizes with
     ``encode(kinds[i], int_params[i], float_params[i], obs, features[i])``; a
     shared ``W`` needs ``n_features.max()`` columns and ``features`` needs
-    ``n_active.max()`` of them.
+    ``n_active.max()`` of them. ``first_copy (m,)`` int64: the lowest learner
+    index whose map is learner i's (the same kind and parameters), so that
+    :func:`~amrls.features.encoders.encode_learners` encodes a map the
+    learners share once and copies it (an AMRLS usually shares one).
     """
 
     kinds: np.ndarray
@@ -483,6 +486,7 @@ class CompiledFeatures(NamedTuple):
     float_params: np.ndarray
     n_features: np.ndarray
     n_active: np.ndarray
+    first_copy: np.ndarray
 
 
 def compile_feature_maps(maps) -> CompiledFeatures:
@@ -495,12 +499,17 @@ def compile_feature_maps(maps) -> CompiledFeatures:
     float_params = np.zeros((len(maps), width))
     for i, (_, floats) in enumerate(rows):
         float_params[i, : floats.size] = floats
+    kinds = np.array([fm.kind_code for fm in maps], dtype=np.int64)
+    int_params = np.stack([ints for ints, _ in rows])
+    first_copy = [next(j for j in range(i + 1) if kinds[j] == kinds[i] and np.array_equal(int_params[j], int_params[i])
+                       and np.array_equal(float_params[j], float_params[i])) for i in range(len(maps))]
     return CompiledFeatures(
-        kinds=np.array([fm.kind_code for fm in maps], dtype=np.int64),
-        int_params=np.stack([ints for ints, _ in rows]),
+        kinds=kinds,
+        int_params=int_params,
         float_params=float_params,
         n_features=np.array([fm.n_features for fm in maps], dtype=np.int64),
         n_active=np.array([fm.n_active for fm in maps], dtype=np.int64),
+        first_copy=np.array(first_copy, dtype=np.int64),
     )
 
 
