@@ -434,20 +434,28 @@ def evaluate(path, env_id, episodes, max_steps, seed, allow_import):
 @click.option("--exemplars", type=int, default=100, show_default=True, help="N_g of an EBP.")
 @click.option("--starts", type=int, default=1, show_default=True, help="Start states per evaluation.")
 @click.option("--max-steps", type=int, default=10_000, show_default=True, help="Episode cap (Eq. 4.10's success).")
+@click.option("--mutation-rate", type=float, default=0.1, show_default=True,
+              help="Eq. (4.7)'s largest mutation rate (1: every child but its family's best is mutated).")
+@click.option("--mutation-size", type=float, default=0.05, show_default=True,
+              help="The CBP mutation k·(1 ± size); above 1 it can flip a coefficient's sign (docs/evolution.md).")
 @click.option("--target", type=float, default=None, help="Stop when the best fitness reaches this.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Threads (default: all cores). Results do not depend on it.")
 @click.option("--save", "save_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the best policy to PATH.npz + PATH.json.")
-def evolve(env_id, policy, generations, population, children, exemplars, starts, max_steps, target, seed, jobs,
-           save_path):
-    """Search a policy with GARL (§4.1): one progress line per generation; print a JSON summary."""
+def evolve(env_id, policy, generations, population, children, exemplars, starts, max_steps, mutation_rate,
+           mutation_size, target, seed, jobs, save_path):
+    """Search a policy with GARL (§4.1): one progress line per generation; print a JSON summary.
+
+    The defaults are the text's; at Table 4.1's budget, `--population 20 --children 1 --mutation-rate 1
+    --mutation-size 2` beat CMA-ES on LCBP (docs/evolution.md, "Closing the gap to CMA-ES")."""
     from rich.console import Console
 
     from amrls.evolution.garl import GARLConfig, garl
     from amrls.evolution.saving import landscape_for, save_policy
 
     config = GARLConfig(population=population, children=children, generations=generations, n_exemplars=exemplars,
-                        n_starts=starts, max_steps=max_steps, target_fitness=target)
+                        n_starts=starts, max_steps=max_steps, mutation_base=mutation_rate,
+                        mutation_size=mutation_size, target_fitness=target)
     landscape = landscape_for(env_id, jobs)
     console = Console(stderr=True)
     result = garl(landscape, policy, config, seed=seed, progress=lambda g, best, mean, evals: console.print(

@@ -35,7 +35,9 @@ def test_evolve_save_and_evaluate(tmp_path, capsys):
 def test_bad_input_is_one_line(tmp_path, capsys):
     for args, message in ((["evolve", "--population", "7"], "even"),
                           (["evolve", "--policy", "ebp", "--exemplars", "0"], "N_g"),
-                          (["evolve", "--env", "no-such-env"], "cannot make environment")):
+                          (["evolve", "--env", "no-such-env"], "cannot make environment"),
+                          (["evolve", "--mutation-rate", "1.5"], "mutation_base"),
+                          (["evolve", "--mutation-size", "-1"], "mutation_size")):
         assert main(args) == 2
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1
@@ -43,6 +45,17 @@ def test_bad_input_is_one_line(tmp_path, capsys):
     (tmp_path / "p.npz").write_bytes(b"garbage")
     assert main(["evaluate", str(tmp_path / "p")]) == 2
     assert "does not match its .json" in capsys.readouterr().err
+
+
+def test_the_gap_closing_settings_reach_garl_from_the_command_line(tmp_path, capsys):
+    """--mutation-rate / --mutation-size set Eq. (4.7)'s base and the CBP mutation; one child is evaluated once."""
+    path = tmp_path / "lcbp"
+    assert main(["evolve", "--policy", "lcbp", "--generations", "3", "--population", "20", "--children", "1",
+                 "--mutation-rate", "1", "--mutation-size", "2", "--max-steps", "500", "--save", str(path)]) == 0
+    summary = _json(capsys)
+    assert summary["episodes"] == 20 + 3 * 10  # the initial population, then ten one-child families a generation
+    config = load_policy(path)[3]["config"]
+    assert config["mutation_base"] == 1.0 and config["mutation_size"] == 2.0 and config["children"] == 1
 
 
 def test_evolve_on_a_gymnasium_env_is_python_stepped(capsys):
