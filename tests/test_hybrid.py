@@ -104,12 +104,12 @@ def test_bad_input_is_one_line():
         initial_state(EnsembleSpec((LearnerSpec("sarsa_lambda"),)), np.zeros((3, 4)), runs=2, n_actions=3)
 
 
-def test_a_short_hgatdrl_run_on_the_altitude_task():
-    """GARL (Eq. 4.1) → cloning into Table 5.16's sections → SARSA(λ): seeded, tiny, and inside the limits."""
+def _tiny_altitude_hgatdrl():
+    """A tiny HGATDRL setting on the altitude task: ``(spec, landscape, GARL config)`` — Eq. (4.1)'s fitness over
+    two random starts, one greedy SARSA(λ) with replacing traces, N_c = 8 for three generations."""
     from amrls.ensemble import EnsembleSpec
     from amrls.envs import altitude
     from amrls.evolution.garl import GARLConfig, TaskLandscape
-    from amrls.evolution.hybrid import hgatdrl
     from amrls.exploration import ExplorationSpec
     from amrls.learners import LearnerSpec
 
@@ -119,6 +119,15 @@ def test_a_short_hgatdrl_run_on_the_altitude_task():
     spec = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, lam=0.8, traces="replacing"),),
                         exploration=ExplorationSpec("epsilon_greedy", start=0.0, end=0.0))
     config = GARLConfig(population=8, children=2, generations=3, n_exemplars=40, n_starts=2, max_steps=1500)
+    return spec, land, config
+
+
+def test_a_short_hgatdrl_run_on_the_altitude_task():
+    """GARL (Eq. 4.1) → cloning into Table 5.16's sections → SARSA(λ): seeded, tiny, and inside the limits."""
+    from amrls.envs import altitude
+    from amrls.evolution.hybrid import hgatdrl
+
+    spec, land, config = _tiny_altitude_hgatdrl()
     features = altitude.default_features()
     rec = hgatdrl(spec, land, features, garl_config=config, runs=2, max_episodes=3, episode_cap=2500,
                   task=get_task("altitude").make(), seed=0, keep_state=True)
@@ -202,19 +211,10 @@ def test_record_subsample_spreads_evenly():
 
 def test_a_short_hgatdrl_run_into_prototype_cells():
     """The same GARL policies as the sections reading; each run learns over its own prototype map."""
-    from amrls.ensemble import EnsembleSpec
     from amrls.envs import altitude
-    from amrls.evolution.garl import GARLConfig, TaskLandscape
     from amrls.evolution.hybrid import hgatdrl
-    from amrls.exploration import ExplorationSpec
-    from amrls.learners import LearnerSpec
 
-    limits = altitude.state_limits()
-    land = TaskLandscape(get_task("altitude").make(random_start=1), exemplar_ranges=(-limits, limits),
-                         fitness=return_fitness, fit_params=np.array([1.0, limits[4], 4.0]), step_value=error_reward)
-    spec = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.1, lam=0.8, traces="replacing"),),
-                        exploration=ExplorationSpec("epsilon_greedy", start=0.0, end=0.0))
-    config = GARLConfig(population=8, children=2, generations=3, n_exemplars=40, n_starts=2, max_steps=1500)
+    spec, land, config = _tiny_altitude_hgatdrl()
     common = dict(garl_config=config, runs=2, max_episodes=2, episode_cap=2500, task=get_task("altitude").make(),
                   seed=0, keep_state=True)
     rec = hgatdrl(spec, land, None, clone_into="prototypes", max_records=200, **common)

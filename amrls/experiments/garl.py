@@ -35,7 +35,7 @@ Protocol (ours where the text is silent; every method the same):
 The dissertation's rows (AC 30.7 and GA-100 47.5 are Whitley et al.'s, LCBP
 50.1, PCBP 61.4) are printed beside ours.
 
-``garl-settings`` (issue #11): at the same budget, GARL LCBP and PCBP over a
+``garl-settings``: at the same budget, GARL LCBP and PCBP over a
 grid of family sizes (N_c, children), Eq. (4.7)'s largest rate and the CBP
 mutation's size (:func:`settings_grid`), every cell and CMA-ES training run
 ``r`` on the same states, so that cells differ by their settings alone.

@@ -13,7 +13,7 @@ to do with the code being compiled:
   refuses to define a cached function: ``cannot cache function ...: no
   locator available``, at import;
 * saving an entry now and then raises ``ReferenceError: underlying object
-  has vanished`` (numba issue #9348; seen here for the GARL evaluator, whose
+  has vanished`` (github.com/numba/numba/issues/9348; seen for the GARL evaluator, whose
   compiled functions are arguments), which ended the user's run.
 
 :func:`install` (called once from ``amrls/__init__.py``, before any kernel is
@@ -41,6 +41,9 @@ from numba.core import caching
 PACKAGE_DIR = Path(os.path.abspath(__file__)).parent.parent
 
 
+NUMBA_9348 = "numba issue #9348, github.com/numba/numba/issues/9348"
+
+
 class CacheWarning(UserWarning):
     """A cache entry of ``amrls`` was unusable and was compiled afresh."""
 
@@ -52,14 +55,17 @@ def _ours(cache) -> bool:
         return False
 
 
-def _discard_index(cache) -> None:
-    """Delete a cached function's index file (the data files it named are overwritten by the next save)."""
+def _discard_index(cache, warning: str) -> None:
+    """Delete a cached function's index file (the data files it named are overwritten by the next save) and
+    say so: ``warning`` with ``{name}`` for the function's name, as one :class:`CacheWarning`."""
     index = getattr(cache._cache_file, "_index_path", None)
     if index and os.path.exists(index):
         try:
             os.unlink(index)
         except OSError:
             pass
+    name = getattr(cache._py_func, "__qualname__", cache._name)
+    warnings.warn(warning.replace("{name}", name), CacheWarning, stacklevel=3)
 
 
 def _load_or_discard(original):
@@ -69,10 +75,8 @@ def _load_or_discard(original):
         except Exception as exc:  # unpickling garbage can raise anything  # noqa: BLE001
             if not _ours(self):
                 raise
-            _discard_index(self)
-            name = getattr(self._py_func, "__qualname__", self._name)
-            warnings.warn(f"numba's cached code for {name} was unreadable ({type(exc).__name__}); "
-                          "compiling it again", CacheWarning, stacklevel=2)
+            _discard_index(self, "numba's cached code for {name} was unreadable "
+                                 f"({type(exc).__name__}); compiling it again")
             return None
     return load_overload
 
@@ -84,15 +88,13 @@ def _save_or_skip(original):
         except OSError:
             if not _ours(self):
                 raise
-        except ReferenceError as exc:  # numba issue #9348: a weak reference gone while pickling the index
+        except ReferenceError as exc:  # numba/numba#9348: a weak reference gone while pickling the index
             if not _ours(self):
                 raise
             # Seen here only with an index that earlier processes had filled, and then in every later process
             # until the index was deleted (a fresh one saved fine): delete it, so that the next process starts one.
-            _discard_index(self)
-            name = getattr(self._py_func, "__qualname__", self._name)
-            warnings.warn(f"numba could not save its compiled code for {name} ({exc}; numba issue #9348); "
-                          "its cache index was removed and is rebuilt by the next run", CacheWarning, stacklevel=2)
+            _discard_index(self, f"numba could not save its compiled code for {{name}} ({exc}; {NUMBA_9348}); "
+                                 "its cache index was removed and is rebuilt by the next run")
     return save_overload
 
 
