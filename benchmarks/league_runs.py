@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from amrls.experiments import STUDIES, league, league_open, run_study
-from amrls.experiments.store import _record_type, study_dir
+from amrls.experiments.store import records_class, study_dir
 
 PREFIX = {"dissertation": "league-", "open": "open-"}
 
@@ -47,7 +47,7 @@ def load(out: Path, which: str) -> dict:
             for k, entry in enumerate(document["conditions"]):
                 values = {name: data[f"{k}/{name}"] for name in entry["arrays"]}
                 values.update({n: tuple(v) if isinstance(v, list) else v for n, v in entry["fields"].items()})
-                conditions[entry["label"]] = _record_type(entry["type"])(**values)
+                conditions[entry["label"]] = records_class(entry["type"])(**values)
         results[key] = conditions
     return results
 

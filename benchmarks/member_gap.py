@@ -57,9 +57,9 @@ def row(setting: lo.OpenSetting, result: dict) -> list[str]:
                for label, inside, alone in zip(setting.labels, result["inside"], result["alone"])]
     best_inside, best_alone = min(result["inside"]), min(result["alone"])
     return ([setting.id, f"{result['ensemble']:.4g}"] + members
-            + [f"{league._ratio(best_inside, best_alone, floor):.2f}",
-               f"{league._ratio(result['ensemble'], best_inside, floor):.2f}",
-               f"{league._ratio(result['ensemble'], best_alone, floor):.2f}"])
+            + [f"{league.ratio(best_inside, best_alone, floor):.2f}",
+               f"{league.ratio(result['ensemble'], best_inside, floor):.2f}",
+               f"{league.ratio(result['ensemble'], best_alone, floor):.2f}"])
 
 
 if __name__ == "__main__":
@@ -88,7 +88,7 @@ if __name__ == "__main__":
               + ["best inside / best alone", "ensemble / best inside", "ensemble / best alone"])
     print(f"\nMean final greedy cost over {args.runs} runs, seed {args.seed} (lower is better; ratios with both "
           "sides raised to the task's floor, as the league's):\n")
-    for line in league._table(header, rows):
+    for line in league.markdown_table(header, rows):
         print(line)
     if not all(math.isfinite(float(r[1])) for r in rows):
         raise SystemExit("member_gap.py: a greedy cost is not finite")

@@ -1,9 +1,9 @@
 """Experiments are data: an id, the studies (sets of seeded runs) it needs, and how it summarises them.
 
 A *study* is an ordered set of *conditions* — one learner or ensemble on one
-task, the cells of a dissertation table (Chapter 5) — each run ``runs`` times
-under one seed. A section module (``maze``, ``pursuit``, ``cartpole``,
-``mountain_car``) declares each study's conditions once, as a mapping
+task, the cells of a dissertation table (Chapters 4 and 5) — each run ``runs`` times
+under one seed. Each section module (one per dissertation section, and the league's two:
+:data:`amrls.experiments.SECTIONS`) declares each study's conditions once, as a mapping
 condition label → :data:`RunBatch`; :func:`run_conditions` runs every study,
 and a study's size (its number of conditions, for progress bars) is the
 length of that mapping. Experiments that need the same study (Tables 5.1,
@@ -25,15 +25,18 @@ order, nor on ``jobs`` or how its runs are chunked — and two conditions
 hashes collide (``tests/test_experiments.py`` checks that none of the
 registered ones do). Renaming a condition or its study changes its runs.
 
-Runs are computed in chunks of :data:`RUN_CHUNK` so that progress can be
+Runs are computed in chunks (:data:`RUN_CHUNK` by default, :mod:`amrls.experiments.chunks`, which also
+defines :func:`condition_stream`; both are re-exported here) so that progress can be
 reported as they finish; records carry run indices, and
 :func:`amrls.runner.records.concatenate_records` joins the chunks, so a study
 split over processes or machines recombines unchanged.
+
+The modules import one way: ``store`` (files) ← ``chunks`` (runs) ← ``base`` (studies, experiments, reports)
+← the section modules ← :mod:`amrls.experiments`.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -45,33 +48,24 @@ from typing import Any, Callable, Collection, Mapping, Protocol
 
 import numpy as np
 
-from amrls.experiments.store import (TABLES, atomic_write, atomic_write_text, link_file, study_dir, write_episode_rows,
-                                    write_run_rows)
+from amrls import __version__
+from amrls.experiments.chunks import RUN_CHUNK, condition_stream, run_chunks
+from amrls.experiments.store import (TABLES, atomic_write, atomic_write_text, code_fingerprint, link_file, study_dir,
+                                     write_episode_rows, write_run_rows)
 
-RUN_CHUNK = 10
-"""Runs per call of a condition's batch, the granularity of progress reports: the default chunk, which on
-this process (the local backend) grows to the threads it runs on (:func:`amrls.experiments.chunks.default_chunk`)."""
+__all__ = ["RUN_CHUNK", "Experiment", "Record", "RunBatch", "Study", "condition_stream", "format_number", "mean_std",
+           "run_conditions", "trained_agent", "write_episodes_csv", "write_outputs", "write_report"]
 
 
 class RunBatch(Protocol):
     """Runs ``first_run .. first_run + runs - 1`` of one condition under ``(seed, stream)``; returns its records.
 
-    Every runner fits with its task settings bound (``functools.partial``):
-    :func:`~amrls.runner.maze.run_maze`, :func:`~amrls.runner.control.run_control`,
-    :func:`~amrls.runner.pursuit.run_pursuit`, :func:`~amrls.runner.pursuit.run_random_pursuit`.
+    Every runner fits with its task settings bound (``functools.partial``), e.g.
+    :func:`~amrls.runner.control.run_control` or :func:`~amrls.runner.pursuit.run_pursuit`; the section modules
+    bind theirs (``maze_batches``, ``cartpole_batches``, …).
     """
 
     def __call__(self, *, runs: int, seed: int, stream: int, first_run: int, jobs: int | None) -> Any: ...
-
-
-def condition_stream(study: str, label: str) -> int:
-    """The random stream of condition ``label`` of study ``study`` (module docstring, "Random streams").
-
-    A stable hash (not Python's ``hash``, which is salted per process), so the
-    stream is the same in every process and on every machine.
-    """
-    digest = hashlib.blake2b(f"{study}\0{label}".encode(), digest_size=8).digest()
-    return int.from_bytes(digest, "little")
 
 
 def run_conditions(study: str, conditions: Mapping[str, RunBatch], *, runs: int, seed: int, jobs: int | None,
@@ -85,8 +79,6 @@ def run_conditions(study: str, conditions: Mapping[str, RunBatch], *, runs: int,
     ``progress(n)`` called after each chunk of ``n`` runs, and the chunks concatenated; the records do not
     depend on ``chunk``, ``jobs`` or the backend.
     """
-    from amrls.experiments.chunks import run_chunks
-
     return run_chunks(study, conditions, runs=runs, seed=seed, jobs=jobs, chunk=chunk, backend=backend, store=store,
                       progress=progress, report=report)
 
@@ -186,9 +178,6 @@ def format_number(value: float | None) -> str:
 def write_report(path: Path, experiment: Experiment, records: list[Record], figures: list[Path],
                  runs: int, seed: int, *, data: list[Path] = (), details: str = "") -> None:
     """A markdown report: every measured number beside the published one; ``data`` lists the episode files."""
-    from amrls import __version__
-    from amrls.experiments.store import code_fingerprint
-
     lines = [f"# {experiment.id}: {experiment.title}", "", f"Dissertation {experiment.section}. "
              f"{runs} runs, seed {seed}; amrls {__version__}, code {code_fingerprint()[:12]}.", ""]
     if experiment.notes:

@@ -129,7 +129,7 @@ def algorithm_conditions() -> dict[str, EnsembleSpec]:
     return conditions
 
 
-def _on_cartpole(conditions: dict[str, EnsembleSpec]) -> dict[str, RunBatch]:
+def cartpole_batches(conditions: dict[str, EnsembleSpec]) -> dict[str, RunBatch]:
     """Each ensemble as a batch of §5.3.1 runs: boxes, until 100,000 balanced steps or 1,000 failures."""
     return {label: partial(run_control, spec, "cartpole", FeatureMap.boxes(), max_episodes=MAX_EPISODES,
                            episode_cap=SUCCESS_STEPS, success_steps=SUCCESS_STEPS)
@@ -139,10 +139,10 @@ def _on_cartpole(conditions: dict[str, EnsembleSpec]) -> dict[str, RunBatch]:
 STUDIES = {
     "cartpole-lambda": Study("cartpole-lambda", "SARSA(λ) and Q(λ), λ = 0.1/0.5/0.8, alone and as AMRLS with WBC; "
                              "until 100,000 balanced steps or 1,000 failures",
-                             lambda: _on_cartpole(lambda_conditions())),
+                             lambda: cartpole_batches(lambda_conditions())),
     "cartpole-algorithms": Study("cartpole-algorithms", "AC(λ), Q(λ), SARSA(λ) at λ = 0.7, alone and as AMRLS with "
                                  "WMV; until 100,000 balanced steps or 1,000 failures",
-                                 lambda: _on_cartpole(algorithm_conditions())),
+                                 lambda: cartpole_batches(algorithm_conditions())),
 }
 
 # --------------------------------------------------------------------------- the dissertation's numbers

@@ -1,7 +1,8 @@
 """Chunks of runs: the unit that is computed, stored as it lands, resumed after a kill, and sent to a cluster.
 
 A *chunk* is runs ``first_run .. first_run + n_runs − 1`` of one condition of a
-study, evaluated with the condition's stream (:func:`~amrls.experiments.base.condition_stream`).
+study, evaluated with the condition's stream (:func:`condition_stream`; :mod:`amrls.experiments.base`,
+"Random streams", says why it is one).
 Run ``r`` draws from children of ``SeedSequence([seed, stream])`` that belong
 to run ``r`` alone, so a chunk's records are those runs' rows of the records of
 one call with every run, bit for bit, however the runs are chunked and
@@ -45,6 +46,7 @@ line naming the file. Once the study is complete and stored, its chunk folder is
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 import time
@@ -55,9 +57,8 @@ from typing import Any, Callable, Iterable, Iterator, Mapping
 
 import numpy as np
 
-from amrls.experiments.base import RUN_CHUNK
-from amrls.experiments.store import (Damaged, Unstorable, _split_records, _type_name, atomic_write, atomic_write_text,
-                                     code_fingerprint, manifest, read_json_member, read_records, refuse)
+from amrls.experiments.store import (Damaged, Unstorable, atomic_write, atomic_write_text, code_fingerprint, manifest,
+                                     qualified_name, read_json_member, read_records, refuse, split_records)
 from amrls.runner.threads import resolve_threads
 from amrls.utils.extras import check_available, require
 
@@ -66,6 +67,19 @@ CHUNKS_DIR = "chunks"
 KEY_FILE = "key.json"
 RAY_MAX_RETRIES = 3
 """How many times Ray reruns a chunk whose worker process died (not one that raised)."""
+RUN_CHUNK = 10
+"""Runs per call of a condition's batch, the granularity of progress reports: the default chunk, which on
+this process (the local backend) grows to the threads it runs on (:func:`default_chunk`)."""
+
+
+def condition_stream(study: str, label: str) -> int:
+    """The random stream of condition ``label`` of study ``study`` (:mod:`amrls.experiments.base`, "Random streams").
+
+    A stable hash (not Python's ``hash``, which is salted per process), so the
+    stream is the same in every process and on every machine.
+    """
+    digest = hashlib.blake2b(f"{study}\0{label}".encode(), digest_size=8).digest()
+    return int.from_bytes(digest, "little")
 
 
 class ChunkFailed(ValueError):
@@ -90,8 +104,6 @@ class Chunk:
 
 def plan_chunks(study: str, labels: Iterable[str], runs: int, chunk: int) -> list[Chunk]:
     """Every chunk of ``runs`` runs of each condition, ``chunk`` runs at a time, condition by condition."""
-    from amrls.experiments.base import condition_stream
-
     if runs < 1 or chunk < 1:
         raise ValueError(f"runs and chunk must be ≥ 1, got {runs} and {chunk}")
     return [Chunk(study, label, condition_stream(study, label), first, min(chunk, runs - first))
@@ -401,11 +413,11 @@ class ChunkStore:
         """Write one chunk's records atomically: arrays in the npz, and as a JSON string in it (``meta``) the
         study's key digest and code, the chunk's condition and run range, the records' type and descriptions,
         and the manifest (arrays' shapes and dtypes, SHA-256: :func:`~amrls.experiments.store.manifest`)."""
-        arrays, described = _split_records(records)
+        arrays, described = split_records(records)
         if not self._keyed:
             atomic_write_text(self.folder / KEY_FILE, json.dumps(self.key, indent=1, ensure_ascii=False) + "\n")
             self._keyed = True
-        type_name = _type_name(type(records))
+        type_name = qualified_name(type(records))
         meta = {"digest": self.key["digest"], "code": self.key["code"], "label": chunk.label, "type": type_name,
                 "fields": described, "first_run": chunk.first_run, "n_runs": chunk.n_runs,
                 "manifest": manifest(arrays, described, type_name)}
@@ -463,7 +475,7 @@ class ChunkReport:
 
 
 def default_chunk(backend, jobs: int | None) -> int:
-    """Runs per chunk when none is asked for: :data:`~amrls.experiments.base.RUN_CHUNK`, or on the local
+    """Runs per chunk when none is asked for: :data:`RUN_CHUNK`, or on the local
     backend at least the threads a chunk runs on (``jobs``, default every core numba has), since a compiled
     loop spreads one chunk's runs over its threads: chunks of 10 would leave the cores past the tenth idle.
     A Ray cluster spreads chunks over its workers instead. The records do not depend on the chunk."""
@@ -521,5 +533,6 @@ def chunk_store_for(study_folder: Path, key: dict, *, fresh: bool = False) -> Ch
     return ChunkStore(Path(study_folder) / CHUNKS_DIR, key, fresh=fresh)
 
 
-__all__ = ["Chunk", "ChunkFailed", "ChunkReport", "ChunkStore", "LocalBackend", "RayBackend", "chunk_store_for",
-           "evaluate_chunk", "make_backend", "plan_chunks", "run_chunks"]
+__all__ = ["RUN_CHUNK", "Chunk", "ChunkFailed", "ChunkReport", "ChunkStore", "LocalBackend", "RayBackend",
+           "chunk_store_for", "condition_stream", "default_chunk", "evaluate_chunk", "make_backend", "plan_chunks",
+           "run_chunks"]

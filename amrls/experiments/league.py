@@ -167,7 +167,7 @@ def tail_start(n_episodes: int) -> int:
     return selection.tail_start(n_episodes, STEADY_SHARE)
 
 
-def _mean_tail(values: np.ndarray, n_episodes: np.ndarray | None = None) -> np.ndarray:
+def mean_tail(values: np.ndarray, n_episodes: np.ndarray | None = None) -> np.ndarray:
     """Each run's mean of ``values`` over the last :data:`STEADY_SHARE` of its (first ``n_episodes[r]``) episodes."""
     counts = np.full(len(values), values.shape[1]) if n_episodes is None else n_episodes
     return np.array([values[r, tail_start(int(n)):int(n)].mean() for r, n in enumerate(counts)])
@@ -177,7 +177,7 @@ def _step_metrics(greedy: Callable[[object], np.ndarray] | None):
     """Metrics of a setting whose curve is steps per episode: all episodes, the last 20 %, and ``greedy``."""
     def metrics(rec):
         steps = rec.steps.astype(float)
-        return {"whole": steps.mean(axis=1), "steady": _mean_tail(steps),
+        return {"whole": steps.mean(axis=1), "steady": mean_tail(steps),
                 "greedy": greedy(rec) if greedy else np.full(len(steps), np.nan)}
     return metrics
 
@@ -193,7 +193,7 @@ def _cartpole_metrics(rec) -> dict[str, np.ndarray]:
     (how many such episodes one success is worth: 1 when they all balance); the greedy policy as a failure (1) or
     a success (0) at balancing 100,000 steps from the start."""
     steps = rec.steps.astype(float)
-    return {"whole": rec.episodes.astype(float), "steady": cartpole.SUCCESS_STEPS / _mean_tail(steps, rec.episodes),
+    return {"whole": rec.episodes.astype(float), "steady": cartpole.SUCCESS_STEPS / mean_tail(steps, rec.episodes),
             "greedy": (rec.greedy_steps < cartpole.SUCCESS_STEPS).astype(float)}
 
 
@@ -220,7 +220,7 @@ def with_greedy(batch, *, episodes: int, cap: int, runs: int, seed: int, stream:
 
 def _maze(id_, title, learners, labels, episodes, dissertation, paper, paper_metric) -> Setting:
     return Setting(id_, title, f"mean steps per episode, episodes 1-{episodes}", tuple(learners), labels,
-                   maze.EXPLORATION, lambda spec, members: _only(maze._on_maze({"": spec}, episodes=episodes)),
+                   maze.EXPLORATION, lambda spec, members: _only(maze.maze_batches({"": spec}, episodes=episodes)),
                    _step_metrics(_maze_greedy), False, dissertation, paper, paper_metric, True,
                    f"mean steps per episode, episodes {tail_start(episodes) + 1}-{episodes}",
                    "steps of the greedy path from the start (never there: 4 × the cells)")
@@ -229,7 +229,7 @@ def _maze(id_, title, learners, labels, episodes, dissertation, paper, paper_met
 def _pursuit(id_, title, learners, labels, cooperation, paper) -> Setting:
     def run(spec, members):
         modes = tuple(cooperation[k] for k in members)
-        return _only(pursuit._in_pursuit({"": (spec, modes[0] if len(modes) == 1 else modes)}))
+        return _only(pursuit.pursuit_batches({"": (spec, modes[0] if len(modes) == 1 else modes)}))
     return Setting(id_, title, f"mean steps per capture, episodes 1-{pursuit.EPISODES}", tuple(learners), labels,
                    pursuit.EXPLORATION, run, _step_metrics(None), False, ("wmv", "fixed"), paper,
                    "MV, steps per capture", False,
@@ -239,7 +239,7 @@ def _pursuit(id_, title, learners, labels, cooperation, paper) -> Setting:
 
 def _cartpole(id_, title, learners, labels, dissertation, paper) -> Setting:
     def run(spec, members):
-        return partial(with_greedy, _only(cartpole._on_cartpole({"": spec})), episodes=1,
+        return partial(with_greedy, _only(cartpole.cartpole_batches({"": spec})), episodes=1,
                        cap=cartpole.SUCCESS_STEPS)
     return Setting(id_, title, "episodes to success (1,000: the run failed)", tuple(learners), labels,
                    cartpole.EXPLORATION, run, _cartpole_metrics, True, dissertation, paper, "episodes", False,
@@ -250,8 +250,9 @@ def _cartpole(id_, title, learners, labels, dissertation, paper) -> Setting:
 def _mountain_car(id_, title, learners, labels, maps, dissertation, paper) -> Setting:
     def run(spec, members):
         chosen = tuple(maps[k] for k in members)
-        return partial(with_greedy, _only(mc._on_mountain_car({"": (spec, chosen[0] if len(chosen) == 1 else chosen)})),
-                       episodes=GREEDY_EPISODES, cap=mc.EPISODE_CAP)
+        given = chosen[0] if len(chosen) == 1 else chosen
+        return partial(with_greedy, _only(mc.mountain_car_batches({"": (spec, given)})), episodes=GREEDY_EPISODES,
+                       cap=mc.EPISODE_CAP)
 
     def greedy(rec):
         return rec.greedy_steps
@@ -351,7 +352,7 @@ METRICS = ("whole", "steady", "greedy")
 METRIC_NAMES = {"whole": "whole run", "steady": "last 20 %", "greedy": "final greedy policy"}
 
 
-def _ratio(a: float, b: float, floor: float) -> float:
+def ratio(a: float, b: float, floor: float) -> float:
     """``a / b`` with both raised to ``floor`` first (a mean of 0, a perfect score, would make it 0 or ∞)."""
     return max(a, floor) / max(b, floor) if math.isfinite(a) and math.isfinite(b) else math.nan
 
@@ -380,7 +381,7 @@ def cell_ratios(setting, study: dict, labels=None) -> dict[str, dict[str, tuple[
             column = [m[name] for m in members]
             mean = float(np.mean(values[name]))
             best, worst = min(column), max(column)
-            cells[name] = (mean, _ratio(mean, best, setting.floor), _ratio(mean, worst, setting.floor),
+            cells[name] = (mean, ratio(mean, best, setting.floor), ratio(mean, worst, setting.floor),
                            float(np.std(values[name])) / max(best, setting.floor))
         out[label] = cells
     return out
@@ -558,13 +559,13 @@ def format_cell(cells: dict[str, tuple]) -> str:
 
 def ranking_table(rows) -> list[str]:
     """The markdown table of :func:`rank_cells`' rows."""
-    return _table(["rank", "condition", "geometric mean AMRLS / best", "worst AMRLS / best", "within 5 %",
-                   "worst AMRLS / worst member"],
-                  [[str(i + 1), label, f"{g:.3f}", f"{w:.2f}", f"{n} / {cells}", f"{ww:.2f}"]
-                   for i, (label, g, w, n, cells, ww) in enumerate(rows)])
+    return markdown_table(["rank", "condition", "geometric mean AMRLS / best", "worst AMRLS / best", "within 5 %",
+                           "worst AMRLS / worst member"],
+                          [[str(i + 1), label, f"{g:.3f}", f"{w:.2f}", f"{n} / {cells}", f"{ww:.2f}"]
+                           for i, (label, g, w, n, cells, ww) in enumerate(rows)])
 
 
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+def markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
     return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
 
 
@@ -592,7 +593,7 @@ def _details(results) -> str:
                 row.append("·" if cell is None else format_cell(cell))
             if any(c != "·" for c in row[1:]):
                 rows.append(row)
-        lines += _table(["rule"] + list(ALL_METHODS), rows) + [""]
+        lines += markdown_table(["rule"] + list(ALL_METHODS), rows) + [""]
     lines += ["## Ranking of (rule, weights) pairs across settings and metrics", "",
               f"Pairs measured on all {len(present(results))} settings (the core grid), by the geometric mean of AMRLS "
               "/ best member over every setting and metric (the greedy policy is not measured on pursuit); the "
@@ -633,7 +634,7 @@ def _budget_section(results) -> list[str]:
                              " / ".join(f"{x:.0f} %" for x in s), "—"])
             else:
                 rows.append([setting.id, f"{pair} ({who})", format_number(a), format_number(s), f"{a / s:.2f}"])
-    lines += _table(["setting", "AMRLS", "AMRLS score", "search score", "AMRLS / search"], rows) + [""]
+    lines += markdown_table(["setting", "AMRLS", "AMRLS score", "search score", "AMRLS / search"], rows) + [""]
     lines += ["### Successive halving at AMRLS's environment steps", "",
               "Per run, the budget is every step AMRLS used; successive halving (`amrls.selection`, Jamieson & "
               "Talwalkar 2016: half the budget for the search, ⌈log2 3⌉ = 2 rounds, the better half kept each "
@@ -657,8 +658,8 @@ def _budget_section(results) -> list[str]:
                          f"{mine['whole'] / halving['whole']:.2f}", format_number(mine["steady"]),
                          format_number(halving["steady"]), f"{mine['steady'] / halving['steady']:.2f}",
                          str(halving["exhausted"])])
-    return lines + _table(["setting", "AMRLS", "AMRLS whole", "halving whole", "ratio", "AMRLS last 20 %",
-                           "halving last 20 %", "ratio", "short"], rows) + [""]
+    return lines + markdown_table(["setting", "AMRLS", "AMRLS whole", "halving whole", "ratio", "AMRLS last 20 %",
+                                   "halving last 20 %", "ratio", "short"], rows) + [""]
 
 
 def _fault_section(results) -> list[str]:
@@ -674,8 +675,8 @@ def _fault_section(results) -> list[str]:
             continue
         losses = fault_losses(setting, results[_study_key(setting_id)], results[key])
         lines += [f"### {setting_id}: {setting.title}", ""]
-        lines += _table(["pair"] + list(FAULTS), [[pair] + [f"{losses[pair][f]:.2f}" for f in FAULTS]
-                                                  for pair in losses]) + [""]
+        lines += markdown_table(["pair"] + list(FAULTS), [[pair] + [f"{losses[pair][f]:.2f}" for f in FAULTS]
+                                                          for pair in losses]) + [""]
     return lines
 
 
@@ -701,8 +702,9 @@ def closing_rows(results) -> list[list[str]]:
 
 def _closing_section(results) -> list[str]:
     return (["## Closing note: AMRLS / best member per setting (whole run / last 20 % / final greedy policy)", ""]
-            + _table(["setting", "best member (ours, whole run)", "dissertation's AMRLS / best (published)",
-                      "ours, dissertation's pair", "ours, old default", "ours, new default"], closing_rows(results))
+            + markdown_table(["setting", "best member (ours, whole run)", "dissertation's AMRLS / best (published)",
+                              "ours, dissertation's pair", "ours, old default", "ours, new default"],
+                             closing_rows(results))
             + [""])
 
 

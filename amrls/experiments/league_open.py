@@ -78,7 +78,7 @@ DEFAULT_RUNS = 20
 class OpenTask:
     """A task of the open league: how it runs (``kind``: ``tabular``, ``control`` or ``gym``), its step budget,
     its largest return ``bound`` (cost = bound − return) and ``floor`` (the ratios' floor, see
-    :func:`amrls.experiments.league._ratio`)."""
+    :func:`amrls.experiments.league.ratio`)."""
 
     id: str
     title: str
@@ -166,7 +166,7 @@ class OpenSetting:
     def metrics(self, rec) -> dict[str, np.ndarray]:
         cost = self.task.bound - rec.returns
         whole = np.array([cost[r, :n].mean() for r, n in enumerate(rec.episodes)])
-        return {"whole": whole, "steady": league._mean_tail(cost, rec.episodes), "greedy": self.task.bound - rec.greedy}
+        return {"whole": whole, "steady": league.mean_tail(cost, rec.episodes), "greedy": self.task.bound - rec.greedy}
 
     def pairs(self) -> list[tuple[str, str]]:
         return league.selection_grid(self.learners, RULES, METHODS, RULES)
@@ -441,7 +441,7 @@ def _reported() -> dict[str, str]:
 def against_search(setting: OpenSetting, study: dict, pair: str, rival: str) -> dict[str, float]:
     """``{metric: AMRLS's mean / the rival's mean}`` (both raised to the task's floor; below 1: AMRLS better)."""
     mine, theirs = league.metric_means(setting, study[pair]), league.metric_means(setting, study[rival])
-    return {name: league._ratio(mine[name], theirs[name], setting.floor) for name in league.METRICS}
+    return {name: league.ratio(mine[name], theirs[name], setting.floor) for name in league.METRICS}
 
 
 def default_by_metric(all_cells: list[dict], settings: list[OpenSetting]) -> list[str]:
@@ -461,8 +461,8 @@ def default_by_metric(all_cells: list[dict], settings: list[OpenSetting]) -> lis
         rows.append([name, f"{math.exp(np.mean(np.log(to_best))):.3f}", f"{worst:.2f} ({where})",
                      f"{max(cell[2] for cell, _ in cells):.2f}", str(len(cells))])
     return ([f"### The default, {pair}, per metric", ""]
-            + league._table(["metric", "geometric mean AMRLS / best", "worst AMRLS / best", "worst AMRLS / worst member",
-                             "settings"], rows) + [""])
+            + league.markdown_table(["metric", "geometric mean AMRLS / best", "worst AMRLS / best",
+                                     "worst AMRLS / worst member", "settings"], rows) + [""])
 
 
 def _details(results) -> str:
@@ -485,7 +485,7 @@ def _details(results) -> str:
                                   if league.pair_label(rule, method) in cells else "·" for method in methods]
                 for rule in RULES]
         rows += [[label, league.format_cell(cells[label])] + [""] * (len(methods) - 1) for label in SEARCHES]
-        lines += league._table(["rule"] + list(methods), rows) + [""]
+        lines += league.markdown_table(["rule"] + list(methods), rows) + [""]
     lines += ["## Ranking across the open league's settings and metrics", "",
               f"Every pair, by the geometric mean of AMRLS / best member over the {len(settings)} settings × 3 "
               "metrics; the worst cell, the cells within 5 %, and the worst AMRLS / worst member.", ""]
@@ -519,8 +519,8 @@ def _details(results) -> str:
                 won[2] += 2 * sum(r < 1 for r in measured) > len(measured)  # a setting: most of its metrics
                 won[3] += 1
             rows.append(row)
-    lines += league._table(["setting", "AMRLS", f"AMRLS / {HALVING}", f"AMRLS / {SEARCH}"], rows) + [""]
-    lines += [f"AMRLS better than the rival (a setting counts when AMRLS is better on most of its measured metrics): "
+    lines += league.markdown_table(["setting", "AMRLS", f"AMRLS / {HALVING}", f"AMRLS / {SEARCH}"], rows) + [""]
+    lines += ["AMRLS better than the rival (a setting counts when AMRLS is better on most of its measured metrics): "
               + "; ".join(f"{who} vs {rival} {won} of {n} cells, {settings_won} of {n_settings} settings"
                           for (who, rival), (won, n, settings_won, n_settings) in wins.items()) + ".", ""]
     return "\n".join(lines)

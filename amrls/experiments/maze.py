@@ -88,7 +88,7 @@ def algorithm_conditions() -> dict[str, EnsembleSpec]:
     return conditions
 
 
-def _on_maze(conditions: dict[str, EnsembleSpec], *, episodes: int, noise=None) -> dict[str, RunBatch]:
+def maze_batches(conditions: dict[str, EnsembleSpec], *, episodes: int, noise=None) -> dict[str, RunBatch]:
     """Each ensemble as a batch of runs on :data:`MAZE`, ``episodes`` episodes each (``noise``: Fig. 5.3's obstacle)."""
     return {label: partial(run_maze, spec, maze(), episodes=episodes, noise=noise)
             for label, spec in conditions.items()}
@@ -98,18 +98,18 @@ def lambda_study_conditions() -> dict[str, RunBatch]:
     """Tables 5.1, 5.2 and Figure 5.2: :func:`lambda_conditions` with WBC and with WMV, 100 episodes."""
     conditions = {f"{rule.upper()} {label}": spec for rule in ("wbc", "wmv")
                   for label, spec in lambda_conditions(rule).items()}
-    return _on_maze(conditions, episodes=100)
+    return maze_batches(conditions, episodes=100)
 
 
 def noise_study_conditions() -> dict[str, RunBatch]:
     """Figure 5.3: :func:`lambda_conditions` with WMV and the obstacle of :data:`NOISE`, 100 episodes."""
     conditions = {f"WMV {label}": spec for label, spec in lambda_conditions("wmv").items()}
-    return _on_maze(conditions, episodes=100, noise=NOISE)
+    return maze_batches(conditions, episodes=100, noise=NOISE)
 
 
 def algorithm_study_conditions() -> dict[str, RunBatch]:
     """Table 5.3 and Figure 5.4: :func:`algorithm_conditions`, 300 episodes."""
-    return _on_maze(algorithm_conditions(), episodes=300)
+    return maze_batches(algorithm_conditions(), episodes=300)
 
 
 STUDIES = {

@@ -186,7 +186,7 @@ def featurization_conditions() -> dict[str, tuple[EnsembleSpec, object]]:
     return conditions
 
 
-def _on_mountain_car(conditions: dict[str, tuple[EnsembleSpec, object]]) -> dict[str, RunBatch]:
+def mountain_car_batches(conditions: dict[str, tuple[EnsembleSpec, object]]) -> dict[str, RunBatch]:
     """Each (ensemble, feature map(s)) as a batch of runs of :data:`EPISODES` episodes capped at :data:`EPISODE_CAP`."""
     return {label: partial(run_control, spec, "mountain_car", maps, max_episodes=EPISODES, episode_cap=EPISODE_CAP)
             for label, (spec, maps) in conditions.items()}
@@ -195,13 +195,13 @@ def _on_mountain_car(conditions: dict[str, tuple[EnsembleSpec, object]]) -> dict
 STUDIES = {
     "mc-alpha-lambda": Study("mc-alpha-lambda", "SARSA(λ) for α ∈ {0.01, 0.05, 0.1, 0.15} × λ ∈ {0.3, 0.5, 0.8, "
                              "0.95}, tiles (10, 9), accumulating and replacing traces; 100 episodes",
-                             lambda: _on_mountain_car(alpha_lambda_conditions()), default_runs=50),
+                             lambda: mountain_car_batches(alpha_lambda_conditions()), default_runs=50),
     "mc-lambda": Study("mc-lambda", "AMRLS (WBC, WMV, WQV) of SARSA(λ = 0.3, 0.5, 0.8) at α = 0.01 and each "
                        "learner alone, both trace kinds; 100 episodes",
-                       lambda: _on_mountain_car(lambda_conditions()), default_runs=30),
+                       lambda: mountain_car_batches(lambda_conditions()), default_runs=30),
     "mc-featurization": Study("mc-featurization", "SARSA(0.8) with tilings (10, 9), (10, 5), (5, 9) and their "
                               "AMRLS (WMV, WBC) at α = 0.01, 0.05, 0.15, both trace kinds; 100 episodes",
-                              lambda: _on_mountain_car(featurization_conditions()), default_runs=30),
+                              lambda: mountain_car_batches(featurization_conditions()), default_runs=30),
 }
 
 # --------------------------------------------------------------------------- the dissertation's numbers

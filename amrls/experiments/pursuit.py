@@ -123,8 +123,8 @@ def strategy_conditions(rule: str) -> dict[str, tuple[EnsembleSpec, str | tuple[
     return conditions
 
 
-def _in_pursuit(conditions: dict[str, tuple[EnsembleSpec | None, str | tuple[str, ...] | None]]
-                ) -> dict[str, RunBatch]:
+def pursuit_batches(conditions: dict[str, tuple[EnsembleSpec | None, str | tuple[str, ...] | None]]
+                    ) -> dict[str, RunBatch]:
     """Each (ensemble, cooperation) as a batch of runs of :data:`EPISODES` episodes; no ensemble: random predators."""
     return {label: partial(run_random_pursuit, episodes=EPISODES) if spec is None
             else partial(run_pursuit, spec, cooperation=cooperation, episodes=EPISODES)
@@ -139,12 +139,12 @@ def _by_rule(conditions: Callable[[str], dict]) -> dict:
 STUDIES = {
     "pursuit-cooperation": Study("pursuit-cooperation", "random predators; Q(λ=0.5) with no cooperation, sharing "
                                  f"sensation, sharing policies; {EPISODES} episodes",
-                                 lambda: _in_pursuit(cooperation_conditions())),
+                                 lambda: pursuit_batches(cooperation_conditions())),
     "pursuit-lambda": Study("pursuit-lambda", "Q(λ), λ = 0.1/0.5/0.8, sharing policies, and AMRLS with MV and BC; "
-                            f"{EPISODES} episodes", lambda: _in_pursuit(_by_rule(lambda_conditions))),
+                            f"{EPISODES} episodes", lambda: pursuit_batches(_by_rule(lambda_conditions))),
     "pursuit-strategies": Study("pursuit-strategies", "Q(λ=0.5) under each cooperation strategy and AMRLS of the three "
                                 f"with MV and BC; {EPISODES} episodes",
-                                lambda: _in_pursuit(_by_rule(strategy_conditions))),
+                                lambda: pursuit_batches(_by_rule(strategy_conditions))),
 }
 
 # The dissertation's numbers (§5.2.2): steps per capture.

@@ -168,8 +168,8 @@ def read_records(archive: zipfile.ZipFile, prefix: str, entry: Any, *, first_run
         raise Damaged(f"its run_index is not runs {first_run}..{first_run + n_runs - 1}")
     values = dict(arrays)
     values.update({name: tuple(v) if isinstance(v, list) else v for name, v in described.items()})
-    records = _record_type(type_name)(**values)
-    again, again_described = _split_records(records)  # every field of the type, of the types it had when stored
+    records = records_class(type_name)(**values)
+    again, again_described = split_records(records)  # every field of the type, of the types it had when stored
     if set(again) != set(arrays) or again_described != described:
         raise Damaged(f"its arrays and fields are not those of {type_name}")
     return records
@@ -216,7 +216,7 @@ def describe(obj) -> Any:
     if isinstance(obj, functools.partial):
         return {"call": describe(obj.func), "args": describe(obj.args), "kwargs": describe(obj.keywords)}
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {"type": _type_name(type(obj)),
+        return {"type": qualified_name(type(obj)),
                 "fields": {f.name: describe(getattr(obj, f.name)) for f in dataclasses.fields(obj)}}
     if isinstance(obj, Mapping):
         return {str(k): describe(v) for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))}
@@ -230,10 +230,11 @@ def describe(obj) -> Any:
     text = repr(obj)
     if " at 0x" in text:
         raise Unstorable(f"{type(obj).__name__} has no stable description: {text}")
-    return f"{_type_name(type(obj))}({text})"
+    return f"{qualified_name(type(obj))}({text})"
 
 
-def _type_name(kind: type) -> str:
+def qualified_name(kind: type) -> str:
+    """``module:qualname`` of a type: how a stored record names its class (:func:`records_class` reads it back)."""
     return f"{kind.__module__}:{kind.__qualname__}"
 
 
@@ -304,9 +305,10 @@ def write_run_rows(handle, results: Mapping[str, Any]) -> None:
                 writer.writerow([condition, int(run), round(float(seconds), 6)])
 
 
-def _split_records(records) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def split_records(records) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """A records dataclass's arrays and its JSON-able descriptions; fields that default to ``None`` are dropped
-    (they describe one batch's memory, :mod:`amrls.runner.records`)."""
+    (they describe one batch's memory, :mod:`amrls.runner.records`). :class:`Unstorable` for anything else;
+    a study (:func:`save_study`) and a chunk (:meth:`amrls.experiments.chunks.ChunkStore.save`) store these."""
     if not dataclasses.is_dataclass(records) or isinstance(records, type):
         raise Unstorable(f"records of type {type(records).__name__} are not a dataclass")
     arrays, described = {}, {}
@@ -334,9 +336,9 @@ def save_study(out: Path, key: dict, results: Mapping[str, Any]) -> Path:
     folder = study_dir(out, key["study"])
     arrays, conditions = {}, []
     for k, (label, records) in enumerate(results.items()):
-        fields, described = _split_records(records)
+        fields, described = split_records(records)
         arrays.update({f"{k}/{name}": value for name, value in fields.items()})
-        type_name = _type_name(type(records))
+        type_name = qualified_name(type(records))
         conditions.append({"label": label, "type": type_name, "arrays": list(fields), "fields": described,
                            "manifest": manifest(fields, described, type_name)})
     arrays["digest"] = np.array(key["digest"])
@@ -394,7 +396,7 @@ def write_tables(folder: Path, results: Mapping[str, Any]) -> None:
     atomic_write(folder / "runs.csv", lambda handle: write_run_rows(handle, results))
 
 
-def _record_type(name: str) -> type:
+def records_class(name: str) -> type:
     """The records dataclass named ``module:qualname``; only the package's own types are loaded."""
     module, _, qualname = name.partition(":")
     if not (module == "amrls" or module.startswith("amrls.")):

@@ -115,25 +115,11 @@ def _learners(value, where: str) -> None:
             raise ValueError(f"{where}: every learner needs algorithm = a name, got {entry.get('algorithm')!r:.80}")
 
 
-def parse_sweep(data: Mapping[str, Any], *, name: str, max_runs: int) -> Sweep:
-    """A :class:`Sweep` from a sweep file's table (module docstring); ``ValueError`` names what is wrong.
+def _check_grid(grid: Mapping[str, Any]) -> None:
+    """Every grid key a part of the ensemble or a learner setting, each a non-empty list; at most
+    :data:`MAX_SPECS` points."""
+    from amrls.learners.spec import LearnerSpec
 
-    The ensemble descriptions are plain tables here; :func:`sweep_study` checks each as a spec. Checked
-    here: the keys, the types (no TOML dates; learners lists of tables), the name's characters
-    (:data:`NAME_PATTERN`), the grid's size, and that no two grid points share a label.
-    """
-    from amrls.learners.spec import ALGORITHMS, LearnerSpec
-
-    unknown = set(data) - TOP_KEYS
-    if unknown:
-        raise ValueError(f"unknown sweep keys: {', '.join(sorted(unknown))}; known: {', '.join(sorted(TOP_KEYS))}")
-    base, grid = data.get("ensemble"), data.get("grid", {})
-    if not isinstance(base, dict) or "learners" not in base:
-        raise ValueError("a sweep needs an [ensemble] table with a learners list (as amrls train --config)")
-    if not isinstance(grid, dict) or not grid:
-        raise ValueError("a sweep needs a [grid] table of lists, e.g. rule = [\"wmv\", \"wbc\"]")
-    _plain(dict(data), "file")
-    _learners(base["learners"], "[ensemble] learners")
     settings = set(LearnerSpec.__dataclass_fields__) - {"algorithm"}
     for key, values in grid.items():
         if key not in SPEC_KEYS and key not in settings:
@@ -148,19 +134,12 @@ def parse_sweep(data: Mapping[str, Any], *, name: str, max_runs: int) -> Sweep:
     if size > MAX_SPECS:
         raise ValueError(f"the grid expands to {size:,} specs; at most {MAX_SPECS:,}")
 
-    def integer(key, default, low, high=100_000_000):
-        value = data.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-            raise ValueError(f"sweep {key} must be an integer in [{low}, {high:,}], got {value!r}")
-        return value
 
-    task = data.get("task", "maze")
-    if not isinstance(task, str):
-        raise ValueError(f"sweep task must be a name, got {task!r}")
-    if task != "maze":
-        from amrls.envs.protocol import get_task
+def _grid_specs(base: Mapping[str, Any], grid: Mapping[str, list]) -> list[tuple[str, tuple, dict]]:
+    """``(label, grid values, ensemble description)`` of every grid point: ``base`` with the point's ensemble
+    parts, and its learner settings given to every learner that reads them; no two points may share a label."""
+    from amrls.learners.spec import ALGORITHMS
 
-        get_task(task)  # an unknown task is a ValueError naming the known ones
     keys = tuple(grid)
     specs = []
     for values in itertools.product(*grid.values()):
@@ -186,6 +165,43 @@ def parse_sweep(data: Mapping[str, Any], *, name: str, max_runs: int) -> Sweep:
             raise ValueError(f"grid points {both[0]} and {both[1]} have the same label {label!r}: remove the "
                              "duplicate, or make the values differ within 6 significant digits")
         seen[label] = values
+    return specs
+
+
+def parse_sweep(data: Mapping[str, Any], *, name: str, max_runs: int) -> Sweep:
+    """A :class:`Sweep` from a sweep file's table (module docstring); ``ValueError`` names what is wrong.
+
+    The ensemble descriptions are plain tables here; :func:`sweep_study` checks each as a spec. Checked
+    here: the keys, the types (no TOML dates; learners lists of tables), the name's characters
+    (:data:`NAME_PATTERN`), the grid's size, and that no two grid points share a label.
+    """
+    unknown = set(data) - TOP_KEYS
+    if unknown:
+        raise ValueError(f"unknown sweep keys: {', '.join(sorted(unknown))}; known: {', '.join(sorted(TOP_KEYS))}")
+    base, grid = data.get("ensemble"), data.get("grid", {})
+    if not isinstance(base, dict) or "learners" not in base:
+        raise ValueError("a sweep needs an [ensemble] table with a learners list (as amrls train --config)")
+    if not isinstance(grid, dict) or not grid:
+        raise ValueError("a sweep needs a [grid] table of lists, e.g. rule = [\"wmv\", \"wbc\"]")
+    _plain(dict(data), "file")
+    _learners(base["learners"], "[ensemble] learners")
+    _check_grid(grid)
+
+    def integer(key, default, low, high=100_000_000):
+        value = data.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise ValueError(f"sweep {key} must be an integer in [{low}, {high:,}], got {value!r}")
+        return value
+
+    task = data.get("task", "maze")
+    if not isinstance(task, str):
+        raise ValueError(f"sweep task must be a name, got {task!r}")
+    if task != "maze":
+        from amrls.envs.protocol import get_task
+
+        get_task(task)  # an unknown task is a ValueError naming the known ones
+    keys = tuple(grid)
+    specs = _grid_specs(base, grid)
     name = data.get("name", name)
     if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
         raise ValueError(f"sweep name must be 1-100 letters, digits, '_', '.' or '-' (not first), got {name!r:.80}; "
