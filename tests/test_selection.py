@@ -109,7 +109,7 @@ def _agreeing_episode(method, p, w, memory, votes_per_step, episode_return):
 def test_return_credit_weights_the_agreement_weighted_discounted_mean_return():
     p = _arrays("return_credit", credit_discount=0.5, min_weight=1e-3)
     w, memory = np.ones(2), np.zeros(memory_size(2))
-    s, n, q = M_AGREE + 2, M_AGREE + 4, M_AGREE + 2 * 3 + 3
+    s, q = M_AGREE + 2, M_AGREE + 2 * 3 + 3
     # Episode 1: 4 steps, learner 0 agrees on 4 (f = 1), learner 1 on 1 (f = 1/4); G = −4.
     _agreeing_episode(RETURN_CREDIT, p, w, memory, [[0, 0], [0, 1], [0, 1], [0, 1]], -4.0)
     assert memory[s:s + 4].tolist() == [-4.0, -1.0, 1.0, 0.25] and memory[q:q + 2].tolist() == [16.0, 4.0]
