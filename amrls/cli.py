@@ -1,10 +1,16 @@
-"""The ``amrls`` command line: list, reproduce, train, evaluate, evolve, hybrid, bench.
+"""The ``amrls`` command line: list, reproduce, train, evaluate, evolve, sweep, hybrid, bench, plot, compile,
+results-pages, clear-cache (``amrls --help``; each command's ``--help``).
 
-Every bad input ends with one line ``amrls: error: …`` and exit status 2.
+Every bad input ends with one line ``amrls: error: …`` and exit status 2. An option's default is the library's
+(:func:`default_of`, :class:`LibraryDefault`), never written here again: ``tests/test_cli_defaults.py`` checks
+each against its source, and that every other default is one the command line alone has.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
+import inspect
 import json
 import os
 import stat
@@ -16,8 +22,11 @@ from pathlib import Path
 
 import click
 
+from amrls import bench as bench_module, curves as curves_module, training
 from amrls.aggregation.registry import RULES
 from amrls.ensemble import EnsembleSpec
+from amrls.evolution import hybrid as hybrid_module, saving
+from amrls.evolution.garl import GARLConfig, garl
 from amrls.exploration.rules import EXPLORATION_RULES, SCHEDULES, ExplorationSpec
 from amrls.features.maps import FEATURE_KINDS, VECTOR_PARAMS
 from amrls.learners.spec import ALGORITHMS
@@ -32,6 +41,47 @@ MAX_EPISODES = 100_000_000
 MAX_EVALUATE_EPISODES = 1_000_000
 #: The largest ``--config`` file read; an ensemble description is a few hundred bytes.
 MAX_CONFIG_BYTES = 1 << 20
+
+
+def default_of(owner, name: str):
+    """The default of parameter ``name`` of ``owner`` (a function, or a field of a dataclass such as
+    :class:`~amrls.evolution.garl.GARLConfig`): the one place it is written, which an option takes as its own."""
+    if dataclasses.is_dataclass(owner):
+        value = owner.__dataclass_fields__[name].default
+    else:
+        value = inspect.signature(owner).parameters[name].default
+    if value is dataclasses.MISSING or value is inspect.Parameter.empty:
+        raise TypeError(f"{owner.__qualname__} has no default for {name}")
+    return value
+
+
+class LibraryDefault:
+    """An option's default read from ``module:name`` (a constant; with ``parameter``, the default of that
+    function's parameter or dataclass's field: :func:`default_of`) when click first needs it: the help (``str``)
+    or a command run without the option (a call).
+
+    For defaults that live in :mod:`amrls.experiments`, whose sections import matplotlib and every study: the
+    module is imported only by the commands that read it, so ``amrls --help`` and ``amrls train`` stay quick.
+    """
+
+    def __init__(self, source: str, parameter: str | None = None):
+        self.source, self.parameter = source, parameter
+
+    def __call__(self):
+        module, _, name = self.source.partition(":")
+        owner = getattr(importlib.import_module(module), name)
+        return owner if self.parameter is None else default_of(owner, self.parameter)
+
+    def __str__(self) -> str:  # what click's help shows (a callable that is not a function is shown as str)
+        return str(self())
+
+    def __repr__(self) -> str:
+        return f"LibraryDefault({self.source!r}, {self.parameter!r})"
+
+
+REPRODUCE = "amrls.experiments:reproduce"
+HYBRID = "amrls.experiments.hybrid"
+"""Where ``amrls hybrid`` takes its GARL and on-line defaults: §5.5.2's HGATDRL settings."""
 
 
 class CliError(click.ClickException):
@@ -210,17 +260,17 @@ def list_experiments():
 
 @cli.command()
 @click.argument("ids", nargs=-1, required=True)
-@click.option("--runs", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Independent runs per condition (default: the dissertation's, 50).")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Experiment seed; run r of a condition uses child r of SeedSequence([seed, stream]), the stream a hash of the study and condition.")
+@click.option("--runs", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Independent runs per condition (default: each study's, the dissertation's).")
+@click.option("--seed", type=click.IntRange(min=0), default=LibraryDefault(REPRODUCE, "seed"), show_default=True, help="Experiment seed; run r of a condition uses child r of SeedSequence([seed, stream]), the stream a hash of the study and condition.")
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Threads (default: all cores). Results do not depend on it.")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("results"), show_default=True)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=LibraryDefault(REPRODUCE, "out"), show_default=True)
 @click.option("--fresh", is_flag=True, help="Recompute every study, even one stored in OUT/studies/ by an earlier run with the same arguments.")
-@click.option("--format", "figure_format", type=click.Choice(["png", "pdf", "svg"]), default="png", show_default=True, help="Figure file format.")
-@click.option("--dpi", type=click.IntRange(min=10, max=2400), default=150, show_default=True, help="Figure resolution (png).")
+@click.option("--format", "figure_format", type=click.Choice(["png", "pdf", "svg"]), default=LibraryDefault("amrls.experiments.plotting:DEFAULT_FORMAT"), show_default=True, help="Figure file format.")
+@click.option("--dpi", type=click.IntRange(min=10, max=2400), default=LibraryDefault("amrls.experiments.plotting:DEFAULT_DPI"), show_default=True, help="Figure resolution (png).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress and no per-number lines: one line per experiment.")
 @click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True, help="Where the runs are computed: this process, or Ray tasks (pip install 'amrls[ray]'; see docs/cluster.md). Results do not depend on it.")
 @click.option("--address", default=None, help="With --backend ray: a cluster to join (auto, or HOST:PORT of its head); none starts a local Ray instance.")
-@click.option("--chunk", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per chunk (default 10, or the threads if more): the unit computed, stored in OUT/studies/KEY/chunks/ as it completes, and resumed after an interruption.")
+@click.option("--chunk", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per chunk (default: amrls.experiments.chunks.RUN_CHUNK, or the threads if more): the unit computed, stored in OUT/studies/KEY/chunks/ as it completes, and resumed after an interruption.")
 def reproduce(ids, runs, seed, jobs, out, fresh, figure_format, dpi, quiet, backend, address, chunk):
     """Reproduce tables and figures, for example table-5.1 figure-5.2 (`all`: every one).
 
@@ -263,10 +313,6 @@ def reproduce(ids, runs, seed, jobs, out, fresh, figure_format, dpi, quiet, back
                        f"{format_number(rec.std):<9}{paper}")
 
 
-def _default(spec_class, name):
-    return spec_class.__dataclass_fields__[name].default
-
-
 def _table(title: str, rows) -> str:
     """A help section that click prints as it is (``\\b``): a title, then ``name  text`` rows aligned.
 
@@ -292,9 +338,9 @@ def _settings(params, note: str = "", aliases=()) -> str:
     return text
 
 
-DEFAULT_RULE = _default(EnsembleSpec, "rule")
-DEFAULT_WEIGHTS = _default(WeightSpec, "method")
-DEFAULT_EXPLORATION = _default(ExplorationSpec, "kind")
+DEFAULT_RULE = default_of(EnsembleSpec, "rule")
+DEFAULT_WEIGHTS = default_of(WeightSpec, "method")
+DEFAULT_EXPLORATION = default_of(ExplorationSpec, "kind")
 
 RULE_HELP = f"Aggregation rule: {', '.join(RULES)} (default {DEFAULT_RULE}; see the list below)."
 LEARNER_HELP = ("A learner as ALGORITHM[:key=value,...], repeatable; e.g. sarsa_lambda:lam=0.5,alpha=0.1. "
@@ -336,8 +382,8 @@ TRAIN_EPILOG = "\n\n".join([
 @click.option("--exploration", help=EXPLORATION_HELP)
 @click.option("--features", help=FEATURES_HELP)
 @click.option("--episodes", type=click.IntRange(min=1, max=MAX_EPISODES), default=200, show_default=True)
-@click.option("--max-steps", type=click.IntRange(min=1, max=MAX_EPISODES), default=10_000, show_default=True, help="Step cap per episode.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--max-steps", type=click.IntRange(min=1, max=MAX_EPISODES), default=default_of(training.train, "max_steps"), show_default=True, help="Step cap per episode.")
+@click.option("--seed", type=int, default=default_of(training.train, "seed"), show_default=True)
 @click.option("--save", "save_path", type=click.Path(dir_okay=False), callback=_file_stem, help="Write the trained agent to PATH.npz + PATH.json.")
 @click.option("--curve", type=click.Path(dir_okay=False, path_type=Path), help="Write the per-episode learning curve to this CSV.")
 @click.option("--checkpoint-every", type=click.IntRange(min=1), default=None,
@@ -405,10 +451,12 @@ def train(env_id, config, learners, rule, weights, exploration, features, episod
 @cli.command()
 @click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--env", "env_id", default=None, help="Environment id (default: the one the agent was trained on).")
-@click.option("--episodes", type=click.IntRange(min=1, max=MAX_EVALUATE_EPISODES), default=10, show_default=True,
+@click.option("--episodes", type=click.IntRange(min=1, max=MAX_EVALUATE_EPISODES),
+              default=default_of(saving.evaluate_policy, "episodes"), show_default=True,
               help=f"Greedy episodes (at most {MAX_EVALUATE_EPISODES:,}: each is stepped in Python).")
-@click.option("--max-steps", type=click.IntRange(min=1, max=MAX_EPISODES), default=10_000, show_default=True)
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+@click.option("--max-steps", type=click.IntRange(min=1, max=MAX_EPISODES), default=default_of(training.evaluate, "max_steps"),
+              show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=default_of(training.evaluate, "seed"), show_default=True,
               help="Episode k resets the environment with seed+k; greedy ties draw from a stream of this seed.")
 @click.option("--allow-import", is_flag=True,
               help="Let a recorded `module:Env` id import its module (off: ids from a file must be registered).")
@@ -444,29 +492,29 @@ def evaluate(path, env_id, episodes, max_steps, seed, allow_import):
                    "observation and discrete actions (stepped in Python, much slower).")
 @click.option("--policy", type=click.Choice(["ebp", "lcbp", "pcbp"]), default="lcbp", show_default=True,
               help="Exemplar-based, linear or polynomial coefficient-based policy (§4.1.2).")
-@click.option("--generations", type=int, default=50, show_default=True)
-@click.option("--population", type=int, default=50, show_default=True, help="N_c, even.")
-@click.option("--children", type=int, default=2, show_default=True, help="Children per family.")
-@click.option("--exemplars", type=int, default=100, show_default=True, help="N_g of an EBP.")
-@click.option("--starts", type=int, default=1, show_default=True, help="Start states per evaluation.")
-@click.option("--max-steps", type=int, default=10_000, show_default=True, help="Episode cap (Eq. 4.10's success).")
-@click.option("--mutation-rate", type=float, default=0.1, show_default=True,
+@click.option("--generations", type=int, default=default_of(GARLConfig, "generations"), show_default=True)
+@click.option("--population", type=int, default=default_of(GARLConfig, "population"), show_default=True, help="N_c, even.")
+@click.option("--children", type=int, default=default_of(GARLConfig, "children"), show_default=True, help="Children per family.")
+@click.option("--exemplars", type=int, default=default_of(GARLConfig, "n_exemplars"), show_default=True, help="N_g of an EBP.")
+@click.option("--starts", type=int, default=default_of(GARLConfig, "n_starts"), show_default=True, help="Start states per evaluation.")
+@click.option("--max-steps", type=int, default=default_of(GARLConfig, "max_steps"), show_default=True, help="Episode cap (Eq. 4.10's success).")
+@click.option("--mutation-rate", type=float, default=default_of(GARLConfig, "mutation_base"), show_default=True,
               help="Eq. (4.7)'s largest mutation rate (1: every child but its family's best is mutated).")
-@click.option("--mutation-size", type=float, default=0.05, show_default=True,
+@click.option("--mutation-size", type=float, default=default_of(GARLConfig, "mutation_size"), show_default=True,
               help="The CBP mutation k·(1 ± size); above 1 it can flip a coefficient's sign (docs/evolution.md).")
-@click.option("--target", type=float, default=None, help="Stop when the best fitness reaches this.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--target", type=float, default=default_of(GARLConfig, "target_fitness"), help="Stop when the best fitness reaches this.")
+@click.option("--seed", type=int, default=default_of(garl, "seed"), show_default=True)
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Threads (default: all cores). Results do not depend on it.")
 @click.option("--save", "save_path", type=click.Path(dir_okay=False), callback=_file_stem, help="Write the best policy to PATH.npz + PATH.json.")
 def evolve(env_id, policy, generations, population, children, exemplars, starts, max_steps, mutation_rate,
            mutation_size, target, seed, jobs, save_path):
     """Search a policy with GARL (§4.1): one progress line per generation; print a JSON summary.
 
-    The defaults are the text's; at Table 4.1's budget, `--population 20 --children 1 --mutation-rate 1
+    The defaults are GARLConfig's (§4.1.2's N_c = 50, N_g = 100, Eq. 4.7's rate 0.1, the ±5 % CBP mutation, Eq. 4.10's
+    100,000-step success); at Table 4.1's budget, `--population 20 --children 1 --mutation-rate 1
     --mutation-size 2` lift LCBP from 30.6 to 56.9 test states (GARL tuned alone; docs/evolution.md)."""
     from rich.console import Console
 
-    from amrls.evolution.garl import GARLConfig, garl
     from amrls.evolution.saving import landscape_for, save_policy
 
     config = GARLConfig(population=population, children=children, generations=generations, n_exemplars=exemplars,
@@ -492,11 +540,11 @@ def evolve(env_id, policy, generations, population, children, exemplars, starts,
 @click.option("--config", required=True, type=click.Path(dir_okay=False), help="The sweep's TOML file (docs/cluster.md).")
 @click.option("--runs", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per spec (default: the file's runs).")
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Threads (ray: CPUs per task). Results do not depend on it.")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("results"), show_default=True)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=LibraryDefault(REPRODUCE, "out"), show_default=True, help="As reproduce's.")
 @click.option("--fresh", is_flag=True, help="Recompute, even a sweep stored in OUT/studies/ by an earlier run with the same arguments.")
 @click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True, help="This process, or Ray tasks (pip install 'amrls[ray]').")
 @click.option("--address", default=None, help="With --backend ray: a cluster to join (auto or HOST:PORT); none starts a local instance.")
-@click.option("--chunk", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per chunk (default 10, or the threads if more).")
+@click.option("--chunk", type=click.IntRange(min=1, max=MAX_RUNS), default=None, help="Runs per chunk (default: amrls.experiments.chunks.RUN_CHUNK, or the threads if more).")
 def sweep(config, runs, jobs, out, fresh, backend, address, chunk):
     """Run a grid of ensemble specs on one task over R seeded runs; write OUT/sweep-NAME/sweep.csv (one row per
     spec and run), summary.json and summary.png. Stored and resumed as reproduce's studies are."""
@@ -533,32 +581,33 @@ def sweep(config, runs, jobs, out, fresh, backend, address, chunk):
 @click.option("--learner", "learners", multiple=True, help=LEARNER_HELP)
 @click.option("--rule", help=RULE_HELP)
 @click.option("--exploration", help=EXPLORATION_HELP)
-@click.option("--generations", type=click.IntRange(min=1), default=20, show_default=True)
-@click.option("--population", type=int, default=20, show_default=True, help="N_c, even.")
-@click.option("--exemplars", type=int, default=100, show_default=True, help="N_g of the EBP.")
-@click.option("--starts", type=int, default=4, show_default=True, help="GARL start states per evaluation (the task's random start when it has one).")
-@click.option("--garl-steps", type=int, default=3000, show_default=True, help="GARL episode cap; the cloned rollouts last as long.")
+@click.option("--generations", type=click.IntRange(min=1), default=LibraryDefault(f"{HYBRID}:GENERATIONS"), show_default=True)
+@click.option("--population", type=int, default=LibraryDefault(f"{HYBRID}:POPULATION"), show_default=True, help="N_c, even.")
+@click.option("--exemplars", type=int, default=LibraryDefault(f"{HYBRID}:N_EXEMPLARS"), show_default=True, help="N_g of the EBP.")
+@click.option("--starts", type=int, default=LibraryDefault(f"{HYBRID}:GARL_STARTS"), show_default=True, help="GARL start states per evaluation (the task's random start when it has one).")
+@click.option("--garl-steps", type=int, default=LibraryDefault(f"{HYBRID}:GARL_STEPS"), show_default=True, help="GARL episode cap; the cloned rollouts last as long.")
 @click.option("--error", default=None, metavar="INDEX:LIMIT", help="Fitness Eq. 4.1, Σ (1 − |obs[INDEX]/LIMIT|) (default: the task's Eq. 4.10 or return).")
-@click.option("--episodes", type=click.IntRange(min=1, max=MAX_EPISODES), default=50, show_default=True, help="On-line TD episodes.")
+@click.option("--episodes", type=click.IntRange(min=1, max=MAX_EPISODES), default=LibraryDefault(f"{HYBRID}:EPISODES"), show_default=True, help="On-line TD episodes.")
 @click.option("--max-steps", type=click.IntRange(min=1, max=MAX_EPISODES), default=5000, show_default=True, help="On-line episode cap.")
-@click.option("--clone-into", type=click.Choice(["features", "prototypes"]), default="features", show_default=True,
+@click.option("--clone-into", type=click.Choice(hybrid_module.CLONE_TARGETS), default=default_of(hybrid_module.hgatdrl, "clone_into"), show_default=True,
               help="The cloned table's states: the task's feature map's cells (altitude: Table 5.16's sections), or "
                    "prototype cells, the exemplars' and recorded states themselves (nearest prototype).")
-@click.option("--max-records", type=click.IntRange(min=0), default=900, show_default=True,
+@click.option("--max-records", type=click.IntRange(min=0), default=default_of(hybrid_module.hgatdrl, "max_records"), show_default=True,
               help="--clone-into prototypes: recorded states spread along the rollouts (then those the condensing adds).")
 @click.option("--runs", type=click.IntRange(min=1, max=MAX_RUNS), default=1, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=int, default=default_of(hybrid_module.hgatdrl, "seed"), show_default=True)
 @click.option("--jobs", type=click.IntRange(min=1), default=None, help="Threads (default: all cores).")
 def hybrid(env_id, learners, rule, exploration, generations, population, exemplars, starts, garl_steps, error, episodes,
            max_steps, clone_into, max_records, runs, seed, jobs):
     """HGATDRL (§4.4): GARL (EBP) → experience cloning (§4.3) into the task's feature map or into prototype
-    cells → on-line TD; print a JSON summary."""
+    cells → on-line TD; print a JSON summary. GARL's settings and the episodes default to §5.5.2's (the
+    altitude study's, amrls.experiments.hybrid), its two children a family too."""
     import numpy as np
 
     from amrls.envs import get_task
     from amrls.evolution.evaluate import error_reward, return_fitness
-    from amrls.evolution.garl import GARLConfig, TaskLandscape
-    from amrls.evolution.hybrid import hgatdrl
+    from amrls.evolution.garl import TaskLandscape
+    from amrls.experiments import hybrid as section
 
     spec, _ = _spec_from_options(None, learners or ("sarsa_lambda",), rule, None, exploration)
     info = get_task(env_id)
@@ -574,10 +623,10 @@ def hybrid(env_id, learners, rule, exploration, generations, population, exempla
             _fail(f"--error must be INDEX:LIMIT (an observation index and its limit), got {error!r}")
         if not 0 <= int(index) < info.obs_size or not 0 < float(limit) < float("inf"):  # inf: a constant fitness
             _fail(f"--error: index must lie in 0..{info.obs_size - 1} and the limit be finite and > 0, got {error!r}")
-    config = GARLConfig(population=population, children=2, generations=generations, n_exemplars=exemplars,
+    config = GARLConfig(population=population, children=section.CHILDREN, generations=generations, n_exemplars=exemplars,
                         n_starts=starts, max_steps=garl_steps)
     features = info.default_features() if clone_into == "features" else None
-    rec = hgatdrl(spec, TaskLandscape(search_task, jobs=jobs, **options), features, garl_config=config,
+    rec = hybrid_module.hgatdrl(spec, TaskLandscape(search_task, jobs=jobs, **options), features, garl_config=config,
                   runs=runs, max_episodes=episodes, episode_cap=max_steps, task=task, seed=seed, jobs=jobs,
                   clone_into=clone_into, max_records=max_records)
     last = rec.steps[:, -min(10, episodes):]
@@ -590,29 +639,25 @@ def hybrid(env_id, learners, rule, exploration, generations, population, exempla
 
 
 @cli.command()
-@click.option("--runs", type=click.IntRange(min=1, max=MAX_RUNS), default=50, show_default=True, help="Runs for the all-cores lines.")
+@click.option("--runs", type=click.IntRange(min=1, max=MAX_RUNS), default=default_of(bench_module.main, "runs"), show_default=True, help="Runs for the all-cores lines.")
 @click.option("--quick", is_flag=True, help="Fewer episodes (a smoke run).")
 @click.option("--all", "everything", is_flag=True,
               help="Every line (control, aircraft, pursuit, the agent's step, GARL): minutes, said first.")
 def bench(runs, quick, everything):
     """Print env-steps per second of the compiled loops beside a plain-NumPy reference (a short set; --all)."""
-    from amrls.bench import main as bench_main
-
-    bench_main(runs=runs, quick=quick, everything=everything)
+    bench_module.main(runs=runs, quick=quick, everything=everything)
 
 
 @cli.command()
 @click.argument("curves", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Figure file (default: the first CSV's name with .png; .pdf and .svg work too).")
-@click.option("--y", "column", type=click.Choice(["return", "steps"]), default="return", show_default=True)
-@click.option("--window", type=click.IntRange(min=1), default=1, show_default=True, help="Moving-average window (episodes).")
+@click.option("--y", "column", type=click.Choice(["return", "steps"]), default=default_of(curves_module.plot_curves, "y"), show_default=True)
+@click.option("--window", type=click.IntRange(min=1), default=default_of(curves_module.plot_curves, "window"), show_default=True, help="Moving-average window (episodes).")
 def plot(curves, out, column, window):
     """Plot training curves written by `amrls train --curve` (or the CSV logger), a line per CSV."""
-    from amrls.curves import plot_curves
-
     out = out or curves[0].with_suffix(".png")
-    click.echo(str(plot_curves(curves, out, y=column, window=window)))
+    click.echo(str(curves_module.plot_curves(curves, out, y=column, window=window)))
 
 
 @cli.command("compile")

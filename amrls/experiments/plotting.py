@@ -17,7 +17,9 @@ import numpy as np  # noqa: E402
 FORMATS = ("png", "pdf", "svg")
 """The figure formats ``reproduce --format`` offers."""
 DEFAULT_DPI = 150
-_OPTIONS = {"format": "png", "dpi": DEFAULT_DPI}
+DEFAULT_FORMAT = "png"
+"""The figures' file format and resolution unless :func:`figure_options` sets them (``reproduce --format/--dpi``)."""
+_OPTIONS = {"format": DEFAULT_FORMAT, "dpi": DEFAULT_DPI}
 
 
 @contextlib.contextmanager
