@@ -2,7 +2,7 @@
 
 ``amrls results-pages RESULTS [--update]`` reads each experiment's ``RESULTS/ID/summary.json`` and the key of the
 study behind it (``RESULTS/studies/KEY/study.json``: runs, seed, code fingerprint), copies them into
-``docs/results/data/ID.json``, and writes one page per dissertation section (one per module of
+``docs/results/data/ID.json``, and writes one page per dissertation section that has data (one per module of
 :data:`amrls.experiments.SECTIONS`) plus an index, from those copies alone. The pages are therefore a
 function of the committed data: ``tests/test_pages.py`` renders them again from ``docs/results/data`` and
 compares, so a hand edit, or data without its page, fails the tests. Nothing here runs an experiment.
