@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -10,6 +11,8 @@ import numpy as np
 from amrls.experiments import (altitude, cartpole, garl, hybrid, league, league_open, maze, mountain_car, pitch, pursuit,
                                store)
 from amrls.experiments.base import Experiment, Record, Study, write_outputs
+from amrls.experiments.chunks import ChunkReport, LocalBackend, chunk_store_for, make_backend
+from amrls.experiments.plotting import figure_options
 
 # One module per dissertation section; each exports EXPERIMENTS and STUDIES. A new section is one more entry here.
 SECTIONS = (maze, pursuit, cartpole, mountain_car, pitch, garl, altitude, hybrid, league, league_open)
@@ -64,8 +67,6 @@ def run_study(study: Study, *, runs: int, seed: int, jobs: int | None, out: Path
     ``"ran, not stored: WHY"`` (conditions or records that :mod:`~amrls.experiments.store` cannot
     describe); ``out=None`` neither reads nor writes. A reused study reports all its runs to ``progress`` at once.
     """
-    from amrls.experiments.chunks import ChunkReport, chunk_store_for
-
     key = None
     if out is not None:
         try:
@@ -115,18 +116,12 @@ def reproduce(ids: list[str], *, runs: int | None = None, seed: int = 0, jobs: i
     ``HOST:PORT``; none starts a local instance) and ``chunk`` (runs per chunk) go to :func:`run_study`;
     the records do not depend on them (:mod:`amrls.experiments.chunks`).
     """
-    import time
-
-    from amrls.experiments.chunks import LocalBackend, make_backend
-
     ids = resolve_ids(ids)
     check_requirements(ids, backend)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"--seed must be a whole number ≥ 0, got {seed!r}")  # before any study starts
     if runs is not None and runs < 1:
         raise ValueError(f"--runs must be ≥ 1, got {runs}")
-    from amrls.experiments.plotting import figure_options
-
     with figure_options(figure_format, dpi):  # a bad format or dpi fails here, before any run
         pass
     if chunk is not None and chunk < 1:

@@ -50,6 +50,7 @@ import numpy as np
 
 from amrls import __version__
 from amrls.experiments.chunks import RUN_CHUNK, condition_stream, run_chunks
+from amrls.experiments.plotting import figure_options
 from amrls.experiments.store import (TABLES, atomic_write, atomic_write_text, code_fingerprint, link_file, study_dir,
                                      write_episode_rows, write_run_rows)
 
@@ -211,8 +212,6 @@ def write_outputs(out_dir: Path, experiment: Experiment, study_results: dict[str
     ``figure_format`` (png, pdf, svg) and ``dpi`` apply to figures saved through
     :func:`amrls.experiments.plotting.save_figure`.
     """
-    from amrls.experiments.plotting import figure_options
-
     # Everything is written into a staging folder beside out_dir, which then replaces out_dir whole: a kill
     # or a crash never leaves one run's figures under another run's report (the staging folder has the
     # same parent, so the links into ../studies/ stay valid after the swap).

@@ -59,6 +59,7 @@ import numpy as np
 
 from amrls.experiments.store import (Damaged, Unstorable, atomic_write, atomic_write_text, code_fingerprint, manifest,
                                      qualified_name, read_json_member, read_records, refuse, split_records)
+from amrls.runner.records import concatenate_records
 from amrls.runner.threads import resolve_threads
 from amrls.utils.extras import check_available, require
 
@@ -495,8 +496,6 @@ def run_chunks(study: str, conditions: Mapping[str, Callable], *, runs: int, see
     runs (loaded or computed). The records equal :func:`~amrls.experiments.base.run_conditions`'s
     for any ``chunk``, ``jobs`` and backend.
     """
-    from amrls.runner.records import concatenate_records
-
     backend = make_backend(backend)
     chunk = default_chunk(backend, jobs) if chunk is None else chunk
     report = report if report is not None else ChunkReport()
