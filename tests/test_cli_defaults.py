@@ -4,6 +4,7 @@ dataclass that uses it, or is listed here as one that only the command line has.
 fails it until it is listed below."""
 
 import inspect
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -100,3 +101,11 @@ def test_the_command_line_imports_no_experiment_module_until_a_command_needs_one
     code = "import sys, amrls.cli; print(sorted(m for m in sys.modules if m.startswith('amrls.experiments')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_the_module_docstring_names_every_command():
+    import amrls.cli
+
+    first = amrls.cli.__doc__.split("\n\n", 1)[0]
+    named = set(re.split(r"[\s,:;.()`]+", first))
+    assert [name for name in cli.commands if name not in named] == []
