@@ -29,28 +29,19 @@ SLOW_FILES = frozenset({
 })
 SLOW_TESTS: dict[str, frozenset[str]] = {
     "tests/test_agent.py": frozenset({
-        "test_a_custom_featurize_must_be_given_again",
         "test_lambda_ensemble_learns_a_near_shortest_path",
-    }),
-    "tests/test_aggregation.py": frozenset({
-        "test_table_3_1_action_and_rank_rules_choose_a",
     }),
     "tests/test_api.py": frozenset({
         "test_csv_log_and_amrls_plot",
     }),
-    "tests/test_barto_ac.py": frozenset({
-        "test_one_two_and_three_steps_by_hand",
-    }),
     "tests/test_chunks.py": frozenset({
         "test_a_damaged_or_edited_chunk_is_recomputed_with_one_warning",
         "test_a_killed_local_run_resumes_computing_only_the_missing_chunks",
-        "test_any_chunking_gives_the_records_of_one_call",
     }),
     "tests/test_cli.py": frozenset({
         "test_console_script",
     }),
     "tests/test_control.py": frozenset({
-        "test_cartpole_balances_100k_steps_within_1000_failures_in_most_seeds",
         "test_cartpole_episodes_get_longer_and_some_runs_balance_100k_steps",
         "test_mountain_car_learns_to_reach_the_goal_quickly",
     }),
@@ -68,21 +59,10 @@ SLOW_TESTS: dict[str, frozenset[str]] = {
     "tests/test_experiments.py": frozenset({
         "test_all_runs_each_study_once",
     }),
-    "tests/test_fast_paths.py": frozenset({
-        "test_lone_voter_shortcut_makes_the_general_paths_draws",
-    }),
-    "tests/test_features.py": frozenset({
-        "test_drives_the_step_at_a_time_agent",
-    }),
     "tests/test_hostile.py": frozenset({
         "test_a_corrupt_cache_entry_is_recompiled_with_one_warning",
         "test_a_read_only_numba_cache_dir_with_a_shipped_cache_is_read",
         "test_kill_9_during_saves_leaves_a_loadable_agent",
-    }),
-    "tests/test_hybrid.py": frozenset({
-        "test_a_short_hgatdrl_run_on_the_altitude_task",
-        "test_eq_4_1_fitness_sums_the_error_of_every_step",
-        "test_rollouts_enlarge_the_table_and_match_garl_evaluation",
     }),
     "tests/test_jit.py": frozenset({
         "test_the_pure_python_kernels_make_the_compiled_records",
@@ -95,9 +75,6 @@ SLOW_TESTS: dict[str, frozenset[str]] = {
     }),
     "tests/test_protocol.py": frozenset({
         "test_the_compiled_loop_learns_the_new_task",
-    }),
-    "tests/test_pursuit_runner.py": frozenset({
-        "test_loop_matches_the_python_replay",
     }),
     "tests/test_static_functions.py": frozenset({
         "test_a_second_process_loads_the_evaluator_from_the_cache",
