@@ -2,7 +2,8 @@
 
 The fast tier is ``python -m pytest -m "not slow"`` (docs/contributing.md, "Tests"); the README's
 ``python -m pytest`` (and CI) runs everything. A test is slow here when it takes seconds even with a warm numba
-cache: long training, a study at a few runs, a subprocess that imports and compiles. The list is kept here,
+cache (a study at a few runs, Ray, a subprocess that imports and compiles, long training), or is the one test
+that compiles a loop of its own (minutes with a cold cache); measured with ``--durations=0``. The list is kept here,
 not as decorators in the files, so that it is one place to read and edit; a test may also carry
 ``@pytest.mark.slow`` itself.
 """
@@ -86,7 +87,8 @@ SLOW_TESTS: dict[str, frozenset[str]] = {
 
 
 def _defines(module, name: str) -> bool:
-    return hasattr(module, name) or any(hasattr(value, name) for value in vars(module).values() if isinstance(value, type))
+    classes = [value for value in vars(module).values() if isinstance(value, type)]
+    return hasattr(module, name) or any(hasattr(kind, name) for kind in classes)
 
 
 def pytest_collection_modifyitems(config, items):

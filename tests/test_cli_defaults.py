@@ -79,7 +79,7 @@ def options_with_defaults():
 def test_every_default_is_the_library_s_or_the_command_line_s_own():
     seen = dict(options_with_defaults())
     unlisted = set(seen) - set(LIBRARY) - CLI_ONLY
-    assert not unlisted, f"options with a default of their own, neither the library's nor listed in CLI_ONLY: {unlisted}"
+    assert not unlisted, f"options with a default of their own, neither the library's nor in CLI_ONLY: {unlisted}"
     assert {key: seen.get(key) for key in LIBRARY} == {key: (Path(v) if isinstance(v, str) and key[1] == "out" else v)
                                                        for key, v in LIBRARY.items()}
     assert CLI_ONLY <= set(seen)  # a stale entry here fails too

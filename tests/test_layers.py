@@ -1,6 +1,6 @@
-"""The experiments' modules import one way — ``store`` ← ``chunks`` ← ``base`` ← the sections — with no import inside
-a function to hide a cycle, and no module of ``amrls`` imports another's private name (docs/contributing.md, "The
-layers")."""
+"""The experiments' modules import one way — ``store`` ← ``chunks`` ← ``base`` ← the sections — with no import
+inside a function to hide a cycle, and no module of ``amrls`` imports another's private name (docs/contributing.md,
+"The layers")."""
 
 import ast
 from pathlib import Path
@@ -28,8 +28,9 @@ def test_store_chunks_and_base_import_nothing_above_them():
     sections = {section.__name__ for section in SECTIONS}
     for k, module in enumerate(LOWER_FIRST):
         above = set(LOWER_FIRST[k + 1:]) | sections | {"amrls.experiments"}
+        above_names = {m.rsplit(".", 1)[1] for m in above}
         wrong = [name for name, names in imported(module)
-                 if name in above or (name == "amrls.experiments" and set(names) & {m.rsplit(".", 1)[1] for m in above})]
+                 if name in above or (name == "amrls.experiments" and set(names) & above_names)]
         assert wrong == [], f"{module} imports {wrong}, above it"
 
 
