@@ -623,12 +623,12 @@ def hybrid(env_id, learners, rule, exploration, generations, population, exempla
             _fail(f"--error must be INDEX:LIMIT (an observation index and its limit), got {error!r}")
         if not 0 <= int(index) < info.obs_size or not 0 < float(limit) < float("inf"):  # inf: a constant fitness
             _fail(f"--error: index must lie in 0..{info.obs_size - 1} and the limit be finite and > 0, got {error!r}")
-    config = GARLConfig(population=population, children=section.CHILDREN, generations=generations, n_exemplars=exemplars,
-                        n_starts=starts, max_steps=garl_steps)
+    config = GARLConfig(population=population, children=section.CHILDREN, generations=generations,
+                        n_exemplars=exemplars, n_starts=starts, max_steps=garl_steps)
     features = info.default_features() if clone_into == "features" else None
     rec = hybrid_module.hgatdrl(spec, TaskLandscape(search_task, jobs=jobs, **options), features, garl_config=config,
-                  runs=runs, max_episodes=episodes, episode_cap=max_steps, task=task, seed=seed, jobs=jobs,
-                  clone_into=clone_into, max_records=max_records)
+                                runs=runs, max_episodes=episodes, episode_cap=max_steps, task=task, seed=seed,
+                                jobs=jobs, clone_into=clone_into, max_records=max_records)
     last = rec.steps[:, -min(10, episodes):]
     click.echo(json.dumps({"env": env_id, "ensemble": spec.label, "runs": runs, "clone_into": clone_into,
                            "garl_fitness": [round(float(f), 4) for f in rec.garl_fitness],
