@@ -207,12 +207,12 @@ def numpy_altitude_sarsa(steps: int, alpha=0.1, gamma=0.99, lam=0.8, seed=0) -> 
             return int(rng.integers(altitude.N_ACTIONS))
         return int(rng.choice(np.flatnonzero(Q[s] == Q[s].max())))
 
-    altitude.initial(params, np.zeros(0), now)
+    altitude.initial(params, None, now)
     altitude.observation(params, now, obs)
     s = int(fmap.encode(obs)[0])
     a = choose(s)
     for _ in range(steps):
-        altitude.transition(params, now, a, nxt)
+        altitude.transition(params, None, now, a, nxt)
         r, done = altitude.reward(params, now, a, nxt), altitude.terminal(params, nxt)
         altitude.observation(params, nxt, obs)
         s1 = int(fmap.encode(obs)[0])
@@ -223,7 +223,7 @@ def numpy_altitude_sarsa(steps: int, alpha=0.1, gamma=0.99, lam=0.8, seed=0) -> 
         E *= gamma * lam
         if done:
             E[:] = 0.0
-            altitude.initial(params, np.zeros(0), nxt)
+            altitude.initial(params, None, nxt)
             altitude.observation(params, nxt, obs)
             s1 = int(fmap.encode(obs)[0])
             a1 = choose(s1)

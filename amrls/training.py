@@ -299,7 +299,8 @@ def compiled_task(agent: AMRLSAgent, env: gym.Env):
     That is a :class:`~amrls.envs.classic_gym.TaskEnv` (``amrls/CartPole-v0``,
     ``amrls/MountainCar-v0``, a registered task of your own) under no wrapper
     but gymnasium's plain ones, and an agent over a saved feature map that
-    reads the task's observation.
+    reads the task's observation — or a tabular agent over the cells of a task
+    with discrete observations (``observation_cells``).
     """
     from amrls.envs.classic_gym import TaskEnv
 
@@ -311,22 +312,38 @@ def compiled_task(agent: AMRLSAgent, env: gym.Env):
             limit = layer._max_episode_steps
             cap = limit if cap is None else min(cap, limit)
         layer = layer.env
-    fmap = agent.feature_map
-    if agent._custom_features or fmap is None or fmap.kind == "tabular" or fmap.dim != layer.info.obs_size:
+    if _compiled_features(agent, layer.task) is None:
         return None
     if layer.max_episode_steps is not None:
         cap = layer.max_episode_steps if cap is None else min(cap, layer.max_episode_steps)
     return layer.task, cap
 
 
+def _compiled_features(agent: AMRLSAgent, task) -> FeatureMap | None:
+    """The feature map the compiled loop runs ``agent`` with on ``task`` (a Task), or None when it cannot."""
+    if agent._custom_features or agent.observation_product is not None:
+        return None
+    cells = task.info.observation_cells(task)
+    fmap = agent.feature_map
+    if fmap is None:  # a tabular agent: its states must be the task's cells, numbered from 0
+        if cells is None or agent.n_features != cells or agent.observation_start != 0:
+            return None
+        return FeatureMap.tabular(cells)
+    if fmap.kind == "tabular":
+        return fmap if cells is not None and fmap.n_states >= cells else None
+    return fmap if fmap.dim == task.info.obs_size else None
+
+
 def _train_compiled(agent: AMRLSAgent, task, cap: int, episodes: int, chunk: int, on_episode) -> list[EpisodeRecord]:
     """``episodes`` episodes of ``agent`` in the compiled loop, in chunks (``on_episode`` runs after each chunk)."""
     from amrls.runner.control import run_control
 
+    features = _compiled_features(agent, task)
+
     records = []
     while len(records) < episodes:
         n = min(chunk, episodes - len(records))
-        rec = run_control(agent.spec, task, agent.feature_map, runs=1, max_episodes=n, episode_cap=cap, jobs=1,
+        rec = run_control(agent.spec, task, features, runs=1, max_episodes=n, episode_cap=cap, jobs=1,
                           state=agent.state, first_episode=agent.episode)
         for k in range(n):
             agent.episode += 1

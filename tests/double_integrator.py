@@ -8,11 +8,11 @@ trains ensembles on it through the compiled control loop and ``AMRLSAgent``.
 
 import numpy as np
 
+from amrls.envs.protocol import default_parameters, random_uniform
 from amrls.utils.jit import kernel
 
 NAME = "double_integrator"
 PARAMETERS = {"dt": 0.1, "limit": 1.5, "speed_limit": 2.0, "tolerance": 0.1, "start_range": 1.0}
-P_DT, P_LIMIT, P_SPEED, P_TOLERANCE, P_START = range(len(PARAMETERS))
 STATE_SIZE = OBS_SIZE = 2
 N_ACTIONS = 3
 ACTION_NAMES = ("push left", "coast", "push right")
@@ -20,33 +20,28 @@ SUCCESS = "goal"
 
 
 def observation_bounds(params):
-    return np.array([-params[P_LIMIT], -params[P_SPEED]]), np.array([params[P_LIMIT], params[P_SPEED]])
+    return np.array([-params.limit, -params.speed_limit]), np.array([params.limit, params.speed_limit])
 
 
 def default_features():
     from amrls.features import FeatureMap
 
-    low, high = observation_bounds(np.array(list(PARAMETERS.values())))
+    low, high = observation_bounds(default_parameters(NAME, PARAMETERS))
     return FeatureMap.tiles(low, high, n_partitions=8, n_tilings=8)
 
 
 @kernel
-def initial_draws(params):
-    return 1
-
-
-@kernel
-def initial(params, u, state):
+def initial(params, rng, state):
     """At rest, x uniform in ±start_range, away from the goal."""
-    x = params[P_START] * (2.0 * u[0] - 1.0)
-    if abs(x) < 2 * params[P_TOLERANCE]:
-        x = 2 * params[P_TOLERANCE] if x >= 0 else -2 * params[P_TOLERANCE]
+    x = params.start_range * (2.0 * random_uniform(rng) - 1.0)
+    if abs(x) < 2 * params.tolerance:
+        x = 2 * params.tolerance if x >= 0 else -2 * params.tolerance
     state[0], state[1] = x, 0.0
 
 
 @kernel
-def transition(params, state, action, next_state):
-    dt, limit, speed = params[P_DT], params[P_LIMIT], params[P_SPEED]
+def transition(params, rng, state, action, next_state):
+    dt, limit, speed = params.dt, params.limit, params.speed_limit
     v = min(max(state[1] + dt * (action - 1), -speed), speed)
     x = state[0] + dt * v
     if x < -limit or x > limit:  # an inelastic wall
@@ -61,7 +56,7 @@ def observation(params, state, obs):
 
 @kernel
 def terminal(params, state):
-    return bool(abs(state[0]) < params[P_TOLERANCE] and abs(state[1]) < params[P_TOLERANCE])
+    return bool(abs(state[0]) < params.tolerance and abs(state[1]) < params.tolerance)
 
 
 @kernel

@@ -12,6 +12,7 @@ from gymnasium.utils.env_checker import check_env
 
 from amrls.envs import ALTITUDE_ENV_ID, TaskEnv, register_envs
 from amrls.envs import altitude as al
+from amrls.envs.protocol import drawn
 from amrls.features import FeatureMap, encode
 
 DEG = math.pi / 180
@@ -28,7 +29,7 @@ EQ_5_8 = [-5, -4, -3, -2, -1.5, -1, -0.5, 0, 0.5, 1, 1.5, 2, 3, 4, 5]
 
 def step(params, state, action):
     out = np.zeros(6)
-    al.transition(params, np.asarray(state, dtype=float), action, out)
+    al.transition(params, None, np.asarray(state, dtype=float), action, out)
     return out
 
 
@@ -40,7 +41,7 @@ class TestDynamics:
     def test_parameters_are_the_texts_matrices_and_actions(self):
         a, b = al.system_matrices(P)
         assert a.tolist() == A.tolist() and b[:, 0].tolist() == B.tolist()
-        assert P[al.P_TAU] == 0.02 and al.N_ACTIONS == 15
+        assert P.tau == 0.02 and al.N_ACTIONS == 15
         assert np.allclose(al.elevator_angles(P), np.array(EQ_5_8) * math.pi / 180, rtol=0, atol=1e-15)
         assert [al.elevator(P, i) for i in range(15)] == al.elevator_angles(P).tolist() and al.NEUTRAL == 7
 
@@ -72,10 +73,10 @@ class TestDynamics:
 
     def test_start(self):
         s = np.zeros(6)
-        al.initial(P, np.zeros(0), s)
+        al.initial(P, drawn([]), s)
         assert s.tolist() == [0, 0, 0, 0, 100.0, 0] and al.initial_draws(P) == 0
         R = al.parameters(random_start=1.0)
-        al.initial(R, np.array([0.25]), s)
+        al.initial(R, drawn([0.25]), s)
         assert al.initial_draws(R) == 1 and s[4] == pytest.approx(-50.0)
 
     def test_no_input_holds_the_disturbance_and_a_nose_down_elevator_descends(self):
@@ -175,7 +176,7 @@ class TestRewards:
         assert pseudo(custom, 400.0, 301.0) == -5.0
 
     def test_reward_kind_by_name(self):
-        assert al.altitude_params(reward="eq5.9")[al.P_REWARD_KIND] == 1.0 and P[al.P_REWARD_KIND] == 0.0
+        assert al.altitude_params(reward="eq5.9").reward_kind == 1.0 and P.reward_kind == 0.0
         with pytest.raises(ValueError, match="unknown altitude reward"):
             al.altitude_params(reward="shaped")
 
@@ -185,7 +186,7 @@ class TestVariant:
         changed = al.altitude_params("changed")
         a, b = al.system_matrices(changed)
         assert a.tolist() == A_CHANGED.tolist() and b[:, 0].tolist() == B.tolist()
-        differ = [name for k, name in enumerate(al.PARAMETERS) if changed[k] != P[k]]
+        differ = [name for name in al.PARAMETERS if getattr(changed, name) != getattr(P, name)]
         assert differ == ["a23", "a24", "a33", "a34"] == list(al.CHANGED_ENTRIES)
         assert np.array_equal(al.altitude_params("nominal"), P)
 

@@ -37,8 +37,7 @@ def mountain_car_reward(reached_goal):
 @njit
 def mountain_car_start(u):
     state = np.zeros(2)
-    uniforms = np.full(1, u)
-    mc.initial(P, uniforms, state)
+    mc.initial(P, (np.full(1, u), np.zeros(1, np.int64)), state)
     return state[0], state[1]
 
 

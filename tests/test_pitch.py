@@ -12,6 +12,7 @@ from gymnasium.utils.env_checker import check_env
 
 from amrls.envs import PITCH_ENV_ID, TaskEnv, get_task, register_envs
 from amrls.envs import pitch
+from amrls.envs.protocol import drawn
 
 DEG = math.pi / 180
 P = pitch.DEFAULT_PARAMS
@@ -22,7 +23,7 @@ B = np.array([0.232, 0.0203, 0.0])
 
 def step(params, state, action):
     out = np.zeros(4)
-    pitch.transition(params, np.asarray(state, dtype=float), action, out)
+    pitch.transition(params, None, np.asarray(state, dtype=float), action, out)
     return out
 
 
@@ -34,7 +35,7 @@ def hold(params, action, steps, state=None):
     """Apply ``action`` from ``state`` (default: the start) until failure; the states visited and whether it failed."""
     s = np.zeros(4)
     if state is None:
-        pitch.initial(params, np.zeros(1), s)
+        pitch.initial(params, drawn([0.0]), s)
     else:
         s[:] = state
     visited = [s.copy()]
@@ -50,7 +51,7 @@ class TestDynamics:
     def test_parameters_are_the_texts_matrices(self):
         a, b = pitch.system_matrices(P)
         assert a.tolist() == A.tolist() and b[:, 0].tolist() == B.tolist()
-        assert P[pitch.P_TAU] == 0.02
+        assert P.tau == 0.02
 
     def test_one_euler_step_by_hand(self):
         # X(k+1) = (A·X + B·δe)·TAU + X(k), for a few states and every elevator angle.
@@ -128,8 +129,8 @@ class TestEpisodes:
         disturbance = get_task("pitch").make(theta0=-0.2).params
         rng = np.random.default_rng(0)
         a, b = np.zeros(4), np.zeros(4)
-        pitch.initial(command, np.zeros(1), a)
-        pitch.initial(disturbance, np.zeros(1), b)
+        pitch.initial(command, drawn([0.0]), a)
+        pitch.initial(disturbance, drawn([0.0]), b)
         oa, ob = np.zeros(3), np.zeros(3)
         for action in rng.integers(3, 8, 300):
             pitch.observation(command, a, oa)
@@ -146,7 +147,7 @@ class TestEpisodes:
         assert pitch.initial_draws(params) == 1 and pitch.initial_draws(P) == 0
         s = np.zeros(4)
         for u, theta in ((0.0, -0.2), (0.5, 0.0), (0.75, 0.1)):
-            pitch.initial(params, np.array([u]), s)
+            pitch.initial(params, drawn([u]), s)
             assert s.tolist() == pytest.approx([0.0, 0.0, theta, 0.0])
 
     def test_reward(self):

@@ -36,7 +36,7 @@ def test_every_registered_task_exports_the_protocol():
 def test_a_module_without_the_protocol_is_refused_with_what_is_missing():
     module = types.ModuleType("half_a_task")
     module.NAME = "half"
-    with pytest.raises(ValueError, match="missing initial_draws, initial, transition"):
+    with pytest.raises(ValueError, match=r"missing function initial\(params, rng, state\); missing function transition"):
         register_task(module)
     assert "half" not in TASKS
 

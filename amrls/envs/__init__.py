@@ -7,7 +7,8 @@ the cart-pole of §5.3 (:mod:`amrls.envs.cartpole`) and the mountain car of
 ``amrls/CartPole-v0`` and ``amrls/MountainCar-v0`` in
 :mod:`amrls.envs.classic_gym`; the aircraft pitch control of §5.5.1
 (:mod:`amrls.envs.pitch`, ``amrls/Pitch-v0``, a :class:`TaskEnv`); the Boeing 747 altitude
-control of §5.5.2 (:mod:`amrls.envs.altitude`, ``amrls/Altitude-v0``, a :class:`TaskEnv`); the pursuit domain of §5.2
+control of §5.5.2 (:mod:`amrls.envs.altitude`, ``amrls/Altitude-v0``, a :class:`TaskEnv`); a slippery grid,
+the example of a stochastic tabular task (:mod:`amrls.envs.slippery_grid`); the pursuit domain of §5.2
 (:mod:`amrls.envs.pursuit`, compiled dynamics and state codings) with its
 PettingZoo ``PursuitEnv`` (:mod:`amrls.envs.pursuit_pz`).
 
@@ -46,11 +47,11 @@ from amrls.envs.pursuit import (
     random_baseline,
     relative_state,
 )
-from amrls.envs import altitude, cartpole, mountain_car, pitch
-from amrls.envs.protocol import TASKS, Task, TaskInfo, get_task, register_task
+from amrls.envs import altitude, cartpole, mountain_car, pitch, slippery_grid
+from amrls.envs.protocol import TASKS, Task, TaskInfo, check_task, get_task, register_task
 
 # The control tasks of the compiled loop and of TaskEnv (amrls.envs.protocol): one line a task.
-for _task_module in (cartpole, mountain_car, pitch, altitude):
+for _task_module in (cartpole, mountain_car, pitch, altitude, slippery_grid):
     register_task(_task_module)
 
 from amrls.envs.classic_gym import CartPoleEnv, MountainCarEnv, TaskEnv  # noqa: E402 (after the registrations)
@@ -67,6 +68,7 @@ __all__ = [
     "Task",
     "TaskEnv",
     "TaskInfo",
+    "check_task",
     "get_task",
     "register_task",
     "DOWN",

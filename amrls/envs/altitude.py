@@ -16,7 +16,7 @@ Emami-Naeini's 747 at U0 = 830 ft/s, 20,000 ft, their altitude-hold example)::
 (the last row is Eq. 5.6, ḣ = V_ref·θ − w), δ_e the elevator angle in rad.
 All 25 entries of A and the 5 of B are parameters (``a11`` … ``a55``,
 ``b1`` … ``b5``, row-major, 1-based as in the text), so the robustness test's
-changed A is a parameter array (:func:`altitude_params`).
+changed A is a parameter set (:func:`altitude_params`).
 
 Discretisation: explicit Euler, ``X(k+1) = X(k) + TAU·(A·X(k) + B·δ_e)``,
 ``TAU = 0.02`` s, as §5.5.1 (:func:`altitude_step`).
@@ -35,7 +35,7 @@ says "these units are used in calculation. For display, rad is converted to
 degree", and 10 rad/s (573°/s) or 20 rad (1,146°, three loops) is no limit on
 a small-perturbation model linearised about level flight, whereas 20° of
 pitch (ḣ ≈ 830·0.35 ≈ 290 ft/s) and 10°/s of pitch rate are the size of
-what an airliner's autopilot may do. In the parameter array they are in
+what an airliner's autopilot may do. In the parameters they are in
 the model's units: ``q_limit = 10°/s`` and ``theta_limit = 20°`` in rad(/s).
 A limit itself is inside.
 
@@ -92,6 +92,7 @@ import math
 import numpy as np
 
 from amrls.envs.flight import GRAD, approach_reward
+from amrls.envs.protocol import default_parameters, random_uniform
 from amrls.utils.jit import kernel
 
 N_STATE = 5
@@ -162,19 +163,10 @@ PARAMETERS = {
     "ideal_reward": 0.1,  # REWARD2, inside h_ideal
     "h_ideal": BAND,
 }
-"""Parameter names and defaults (§5.5.2; the module docstring says which are ours), in array order."""
-_NAMES = tuple(PARAMETERS)
-P_A = _NAMES.index("a11")  # A[i, j] is params[P_A + 5·i + j]
-P_B = _NAMES.index("b1")
-P_TAU = _NAMES.index("tau")
-P_ELEVATOR = _NAMES.index("elevator_0")
-P_LIMITS = _NAMES.index("u_limit")  # u, w, q, θ, h limits in order
-(P_BAND, P_REACH_TIME, P_HOLD_TIME, P_H0, P_RANDOM_START, P_REWARD_KIND, P_PUNISHMENT, P_BASE_REWARD,
- P_TOWARD_REWARD, P_IDEAL_REWARD, P_H_IDEAL) = (_NAMES.index(n) for n in (
-    "band", "reach_time", "hold_time", "h0", "random_start", "reward_kind", "punishment", "base_reward",
-    "toward_reward", "ideal_reward", "h_ideal"))
-DEFAULT_PARAMS = np.array(list(PARAMETERS.values()))
-"""The default parameter array (the nominal model)."""
+"""Parameter names and defaults (§5.5.2; the module docstring says which are ours)."""
+RANDOM_START = "random_start"
+DEFAULT_PARAMS = default_parameters(NAME, PARAMETERS)
+"""The default parameters (the nominal model)."""
 STATE_SIZE = N_STATE + 1  # u, w, q, θ, h, step count k
 OBS_SIZE = N_STATE
 N_ACTIONS = len(ELEVATOR_DEGREES)
@@ -185,15 +177,15 @@ NEUTRAL = ELEVATOR_DEGREES.index(0.0)
 VARIANTS = ("nominal", "changed")
 
 
-def parameters(**overrides) -> np.ndarray:
-    """The parameter array with ``overrides`` (by name); an unknown name is a ``ValueError``."""
+def parameters(**overrides):
+    """The parameters with ``overrides`` (by name); an unknown name is a ``ValueError``."""
     from amrls.envs.protocol import get_task
 
     return get_task(NAME).make(**overrides).params
 
 
-def altitude_params(variant: str = "nominal", reward: str = "pseudocode", **overrides) -> np.ndarray:
-    """The parameter array of a variant: ``"nominal"`` (Eq. 5.7) or ``"changed"`` (the robustness test's A).
+def altitude_params(variant: str = "nominal", reward: str = "pseudocode", **overrides):
+    """The parameters of a variant: ``"nominal"`` (Eq. 5.7) or ``"changed"`` (the robustness test's A).
 
     ``reward``: ``"pseudocode"`` (the listing after Eq. 5.9) or ``"eq5.9"``. Other
     overrides by parameter name.
@@ -208,30 +200,29 @@ def altitude_params(variant: str = "nominal", reward: str = "pseudocode", **over
 
 def success_steps(params) -> int:
     """Steps an episode must last to succeed: ``(reach_time + hold_time) / tau`` (module docstring)."""
-    return int(round((params[P_REACH_TIME] + params[P_HOLD_TIME]) / params[P_TAU]))
+    return int(round((params.reach_time + params.hold_time) / params.tau))
 
 
 def reach_steps(params) -> int:
     """The step from which ``|h| ≥ band`` is a failure: ``ceil(reach_time / tau)``."""
-    return int(math.ceil(params[P_REACH_TIME] / params[P_TAU] - 1e-9))
+    return int(math.ceil(params.reach_time / params.tau - 1e-9))
 
 
 def system_matrices(params=DEFAULT_PARAMS) -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B)`` of Eq. 5.7 (5×5, 5×1) from the parameter array."""
-    params = np.asarray(params, dtype=np.float64)
-    A = params[P_A:P_A + N_STATE * N_STATE].reshape(N_STATE, N_STATE).copy()
-    B = params[P_B:P_B + N_STATE].reshape(N_STATE, 1).copy()
+    """``(A, B)`` of Eq. 5.7 (5×5, 5×1) from the parameters."""
+    A = np.array(a_matrix(params), dtype=np.float64)
+    B = np.array(b_vector(params), dtype=np.float64).reshape(N_STATE, 1)
     return A, B
 
 
 def state_limits(params=DEFAULT_PARAMS) -> np.ndarray:
     """The limits of ``[u, w, q, θ, h]`` in the model's units."""
-    return np.array(params[P_LIMITS:P_LIMITS + N_STATE], dtype=np.float64)
+    return np.array(limits(params), dtype=np.float64)
 
 
 def elevator_angles(params=DEFAULT_PARAMS) -> np.ndarray:
     """The 15 elevator angles of Eq. 5.8 (rad), action by action."""
-    return np.array(params[P_ELEVATOR:P_ELEVATOR + N_ACTIONS], dtype=np.float64)
+    return np.array(elevator_table(params), dtype=np.float64)
 
 
 def observation_bounds(params):
@@ -247,18 +238,47 @@ def default_features(params=DEFAULT_PARAMS):
     return FeatureMap.sections(SECTION_EDGES)
 
 
+@kernel(inline="always")
+def a_matrix(params):
+    """A of Eq. 5.7 as a tuple of rows, read by name (``a11`` … ``a55``)."""
+    return ((params.a11, params.a12, params.a13, params.a14, params.a15),
+            (params.a21, params.a22, params.a23, params.a24, params.a25),
+            (params.a31, params.a32, params.a33, params.a34, params.a35),
+            (params.a41, params.a42, params.a43, params.a44, params.a45),
+            (params.a51, params.a52, params.a53, params.a54, params.a55))
+
+
+@kernel(inline="always")
+def b_vector(params):
+    """B of Eq. 5.7, read by name (``b1`` … ``b5``)."""
+    return (params.b1, params.b2, params.b3, params.b4, params.b5)
+
+
+@kernel(inline="always")
+def limits(params):
+    """The limits of ``[u, w, q, θ, h]`` (model units), read by name."""
+    return (params.u_limit, params.w_limit, params.q_limit, params.theta_limit, params.h_limit)
+
+
+@kernel(inline="always")
+def elevator_table(params):
+    """The 15 elevator angles of Eq. 5.8 (rad), read by name (``elevator_0`` … ``elevator_14``)."""
+    return (params.elevator_0, params.elevator_1, params.elevator_2, params.elevator_3, params.elevator_4, params.elevator_5, params.elevator_6, params.elevator_7, params.elevator_8, params.elevator_9, params.elevator_10, params.elevator_11, params.elevator_12, params.elevator_13, params.elevator_14)
+
+
 @kernel
 def elevator(params, action):
     """δ_e (rad) of ``action`` (Eq. 5.8)."""
-    return params[P_ELEVATOR + action]
+    return elevator_table(params)[action]
 
 
 @kernel
 def derivative(params, state, delta, i):
     """Row i of Eq. 5.7: ``Σ_j A[i, j]·X[j] + B[i]·δ_e`` (ḣ for i = 4)."""
-    s = params[P_B + i] * delta
+    row = a_matrix(params)[i]
+    s = b_vector(params)[i] * delta
     for j in range(N_STATE):
-        s += params[P_A + N_STATE * i + j] * state[j]
+        s += row[j] * state[j]
     return s
 
 
@@ -268,7 +288,7 @@ def altitude_step(params, state, delta, next_state):
 
     ``state`` and ``next_state`` must be different arrays.
     """
-    tau = params[P_TAU]
+    tau = params.tau
     for i in range(N_STATE):
         next_state[i] = state[i] + tau * derivative(params, state, delta, i)
 
@@ -276,8 +296,9 @@ def altitude_step(params, state, delta, next_state):
 @kernel
 def out_of_limits(params, state):
     """Whether a state variable has left its §5.5.2 limit (a limit itself is inside)."""
+    bounds = limits(params)
     for j in range(N_STATE):
-        if abs(state[j]) > params[P_LIMITS + j]:
+        if abs(state[j]) > bounds[j]:
             return True
     return False
 
@@ -287,22 +308,22 @@ def failed(params, state):
     """Failure (module docstring): out of limits, or past the deadline with ``|h| ≥ band``."""
     if out_of_limits(params, state):
         return True
-    late = state[N_STATE] * params[P_TAU] >= params[P_REACH_TIME] - 1e-9
-    return bool(late and abs(state[4]) >= params[P_BAND])
+    late = state[N_STATE] * params.tau >= params.reach_time - 1e-9
+    return bool(late and abs(state[4]) >= params.band)
 
 
 @kernel
 def initial_draws(params):
     """One uniform number for a random h0, none for the fixed disturbance."""
-    return 1 if params[P_RANDOM_START] != 0.0 else 0
+    return 1 if params.random_start != 0.0 else 0
 
 
 @kernel
-def initial(params, u, state):
-    """Every state zero but ``h = h0`` (or uniform in ±|h0|), step 0."""
-    h0 = params[P_H0]
-    if params[P_RANDOM_START] != 0.0:
-        h0 = abs(h0) * (2.0 * u[0] - 1.0)
+def initial(params, rng, state):
+    """Every state zero but ``h = h0`` (or uniform in ±|h0|, one number from ``rng``), step 0."""
+    h0 = params.h0
+    if params.random_start != 0.0:
+        h0 = abs(h0) * (2.0 * random_uniform(rng) - 1.0)
     for j in range(STATE_SIZE):
         state[j] = 0.0
     state[4] = h0
@@ -316,8 +337,9 @@ def continuous_transition(params, state, delta, next_state):
 
 
 @kernel
-def transition(params, state, action, next_state):
-    """:func:`continuous_transition` under the elevator angle of ``action`` (Eq. 5.8)."""
+def transition(params, rng, state, action, next_state):
+    """:func:`continuous_transition` under the elevator angle of ``action`` (Eq. 5.8; deterministic: ``rng``
+    is not read)."""
     continuous_transition(params, state, elevator(params, action), next_state)
 
 
@@ -338,10 +360,10 @@ def terminal(params, state):
 def reward(params, state, action, next_state):
     """Eq. 5.9 (``reward_kind = 1``) or the listing after it (``reward_kind = 0``): module docstring."""
     h = next_state[4]
-    if params[P_REWARD_KIND] == REWARD_EQ_5_9:
+    if params.reward_kind == REWARD_EQ_5_9:
         return 1.0 if abs(h) < abs(state[4]) else -1.0
     if failed(params, next_state):
-        return params[P_PUNISHMENT]
+        return params.punishment
     h_dot = derivative(params, next_state, elevator(params, action), 4)  # Eq. 5.6: ḣ = V_ref·θ − w
-    return approach_reward(h, h_dot, params[P_BASE_REWARD], params[P_TOWARD_REWARD], params[P_H_IDEAL],
-                           params[P_IDEAL_REWARD])
+    return approach_reward(h, h_dot, params.base_reward, params.toward_reward, params.h_ideal,
+                           params.ideal_reward)

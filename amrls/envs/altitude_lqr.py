@@ -151,7 +151,7 @@ def lqr_controller(design: LQRDesign, params=altitude.DEFAULT_PARAMS, rounded: b
     ``rounded``: the nearest of the 15 angles (:func:`nearest_action`); else as computed.
     """
     k = design.K[0]
-    tau = float(params[altitude.P_TAU])
+    tau = float(params.tau)
     angles = altitude.elevator_angles(params)
     z = [0.0]  # ∫ h dt, by Euler as the model
 
@@ -200,7 +200,7 @@ def step_response(result: Rollout, params) -> tuple[np.ndarray, float]:
 def rollout_metrics(result: Rollout, params) -> StepMetrics:
     """:func:`amrls.envs.flight.step_metrics` of a flight's step response (:func:`step_response`), to the target."""
     y, reference = step_response(result, params)
-    return step_metrics(result.t, y, reference, result.delta, params[altitude.P_TAU], to_target=True)
+    return step_metrics(result.t, y, reference, result.delta, params.tau, to_target=True)
 
 
 G = 32.174
@@ -216,5 +216,5 @@ def peak_demands(result: Rollout, params) -> tuple[float, float]:
     A, B = altitude.system_matrices(params)
     states = result.states[:len(result.delta)]
     h_dot = states @ A[4] + B[4, 0] * result.delta
-    h_ddot = np.diff(h_dot) / float(params[altitude.P_TAU])
+    h_ddot = np.diff(h_dot) / float(params.tau)
     return float(np.degrees(np.abs(result.delta).max())), float(np.abs(h_ddot).max() / G) if h_ddot.size else 0.0

@@ -57,9 +57,9 @@ Conventions
   belong to the training loop, not to the dynamics.
 
 Task protocol (:mod:`amrls.envs.protocol`): the constants below are the
-defaults of :data:`PARAMETERS`, and every compiled function reads them from
-the parameter array ``params`` (column indices ``P_*``), so a variant (a
-heavier pole, a random start) is a different array, not different code. The
+defaults of :data:`PARAMETERS`, and every compiled function reads them by
+name from ``params`` (``params.gravity``), so a variant (a heavier pole, a
+random start) is different parameters, not different code. The
 Gymnasium wrapper :class:`amrls.envs.classic_gym.CartPoleEnv` and the
 compiled control loop execute these same functions.
 """
@@ -70,6 +70,7 @@ import math
 
 import numpy as np
 
+from amrls.envs.protocol import default_parameters, random_uniform
 from amrls.utils.jit import kernel
 
 # Table 5.7.
@@ -122,11 +123,10 @@ PARAMETERS = {
     "random_start": 0.0,  # 1: Gymnasium's start, each variable uniform in ±random_start_half_width
     "random_start_half_width": RANDOM_START_HALF_WIDTH,
 }
-"""Parameter names and defaults (Table 5.7, §5.3.1), in the order of the parameter array."""
-(P_GRAVITY, P_POLE_MASS, P_TOTAL_MASS, P_HALF_LENGTH, P_FORCE, P_TAU, P_X_THRESHOLD, P_THETA_THRESHOLD,
- P_BALANCED_REWARD, P_FAILURE_REWARD, P_RANDOM_START, P_HALF_WIDTH) = range(len(PARAMETERS))
-DEFAULT_PARAMS = np.array(list(PARAMETERS.values()))
-"""The default parameter array."""
+"""Parameter names and defaults (Table 5.7, §5.3.1)."""
+RANDOM_START = "random_start"
+DEFAULT_PARAMS = default_parameters(NAME, PARAMETERS)
+"""The default parameters."""
 STATE_SIZE = OBS_SIZE = 4
 N_ACTIONS = 2
 ACTION_NAMES = ("push left", "push right")
@@ -135,7 +135,7 @@ SUCCESS = "balance"
 
 def observation_bounds(params):
     """Gymnasium's CartPole bounds: twice the failure thresholds for ``x`` and ``theta``, unbounded velocities."""
-    high = np.array([2 * params[P_X_THRESHOLD], np.inf, 2 * params[P_THETA_THRESHOLD], np.inf])
+    high = np.array([2 * params.x_threshold, np.inf, 2 * params.theta_threshold, np.inf])
     return -high, high
 
 
@@ -149,7 +149,7 @@ def default_features():
 @kernel
 def cartpole_failed(params, x, theta):
     """Whether the state is out of control (§5.3.1): ``|x| > 2.4`` or ``|theta| > 12°``."""
-    x_limit, theta_limit = params[P_X_THRESHOLD], params[P_THETA_THRESHOLD]
+    x_limit, theta_limit = params.x_threshold, params.theta_threshold
     return bool(x < -x_limit or x > x_limit or theta < -theta_limit or theta > theta_limit)
 
 
@@ -160,7 +160,7 @@ def cartpole_step(params, x, x_dot, theta, theta_dot, action):
     Parameters
     ----------
     params : float64 array
-        The parameter array (:data:`PARAMETERS`).
+        The task's parameters (:data:`PARAMETERS`, read by name).
     x, x_dot, theta, theta_dot : float
         Cart position (m), cart velocity (m/s), pole angle (rad, positive
         leaning right), pole angular velocity (rad/s).
@@ -175,10 +175,16 @@ def cartpole_step(params, x, x_dot, theta, theta_dot, action):
     failed : bool
         :func:`cartpole_failed` of the new state.
     """
-    gravity, pole_mass, total_mass = params[P_GRAVITY], params[P_POLE_MASS], params[P_TOTAL_MASS]
-    half_length, tau = params[P_HALF_LENGTH], params[P_TAU]
+    force = params.force if action == 1 else -params.force
+    return cartpole_pushed(params, x, x_dot, theta, theta_dot, force)
+
+
+@kernel
+def cartpole_pushed(params, x, x_dot, theta, theta_dot, force):
+    """:func:`cartpole_step` under any force ``force`` (N, signed), not only the task's ±F."""
+    gravity, pole_mass, total_mass = params.gravity, params.pole_mass, params.total_mass
+    half_length, tau = params.pole_half_length, params.tau
     pole_mass_length = pole_mass * half_length
-    force = params[P_FORCE] if action == 1 else -params[P_FORCE]
     cos_theta = math.cos(theta)
     sin_theta = math.sin(theta)
     # Eq. (5.2) with numerator and denominator divided by m (pole.c / Gymnasium form).
@@ -205,29 +211,33 @@ def cartpole_random_start(params, u0, u1, u2, u3):
     start state exactly. The dissertation's episodes start at
     :data:`START_STATE` instead.
     """
-    low = -params[P_HALF_WIDTH]
-    width = params[P_HALF_WIDTH] - low
+    low = -params.random_start_half_width
+    width = params.random_start_half_width - low
     return low + width * u0, low + width * u1, low + width * u2, low + width * u3
 
 
 @kernel
 def initial_draws(params):
     """Four uniform numbers for Gymnasium's random start, none for §5.3.1's rest state."""
-    return 4 if params[P_RANDOM_START] != 0.0 else 0
+    return 4 if params.random_start != 0.0 else 0
 
 
 @kernel
-def initial(params, u, state):
-    """At rest (§5.3.1), or Gymnasium's ±0.05 start with ``random_start``."""
-    if params[P_RANDOM_START] != 0.0:
-        state[0], state[1], state[2], state[3] = cartpole_random_start(params, u[0], u[1], u[2], u[3])
+def initial(params, rng, state):
+    """At rest (§5.3.1), or Gymnasium's ±0.05 start with ``random_start`` (four numbers from ``rng``, in order)."""
+    if params.random_start != 0.0:
+        u0 = random_uniform(rng)
+        u1 = random_uniform(rng)
+        u2 = random_uniform(rng)
+        u3 = random_uniform(rng)
+        state[0], state[1], state[2], state[3] = cartpole_random_start(params, u0, u1, u2, u3)
     else:
         state[0], state[1], state[2], state[3] = 0.0, 0.0, 0.0, 0.0
 
 
 @kernel
-def transition(params, state, action, next_state):
-    """:func:`cartpole_step` over state arrays."""
+def transition(params, rng, state, action, next_state):
+    """:func:`cartpole_step` over state arrays (deterministic: ``rng`` is not read)."""
     x, x_dot, theta, theta_dot, _ = cartpole_step(params, state[0], state[1], state[2], state[3], action)
     next_state[0], next_state[1], next_state[2], next_state[3] = x, x_dot, theta, theta_dot
 
@@ -248,4 +258,4 @@ def terminal(params, state):
 @kernel
 def reward(params, state, action, next_state):
     """Reward of §5.3.1: −2 on the failing step, 0 otherwise."""
-    return params[P_FAILURE_REWARD] if terminal(params, next_state) else params[P_BALANCED_REWARD]
+    return params.failure_reward if terminal(params, next_state) else params.balanced_reward

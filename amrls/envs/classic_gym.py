@@ -52,14 +52,30 @@ def _finite_state(value, size: int, what: str) -> np.ndarray:
     return state.copy()
 
 
+def _spawned_stream(np_random: np.random.Generator) -> np.ndarray:
+    """An amrls stream (:mod:`amrls.utils.rng`) from a child of ``np_random``'s seed sequence: ``np_random``
+    itself draws nothing for it."""
+    child = np_random.bit_generator.seed_seq.spawn(1)[0]
+    stream = child.generate_state(4, np.uint64)
+    if not stream.any():
+        stream[0] = 1  # xoshiro must not start from the all-zero state
+    return stream
+
+
 class TaskEnv(SteppedEnv):
     """The Gymnasium env of a registered task (:mod:`amrls.envs.protocol`).
 
     Observation: the task's ``observation`` as float64 in a ``Box`` with the
-    task's ``observation_bounds``; actions ``Discrete(N_ACTIONS)``. Each
-    ``reset`` draws the task's ``initial_draws`` uniform numbers from
-    ``self.np_random`` (Gymnasium's seeding); each ``step`` is one compiled
-    call of the protocol's transition, observation, reward and terminal.
+    task's ``observation_bounds``, or the cell number (an int) in
+    ``Discrete(n)`` for a task with ``observation_cells``; actions
+    ``Discrete(N_ACTIONS)``. A task with ``initial_draws`` starts from that many
+    uniform numbers of ``self.np_random`` (Gymnasium's seeding: the same seed,
+    Gymnasium's start); the rest of the task's draws (another start, a
+    stochastic transition) come from an amrls stream spawned from
+    ``self.np_random``'s seed sequence, so they follow ``reset(seed=...)`` and
+    leave ``self.np_random``'s own numbers as they were. Each ``step`` is one
+    compiled call of the protocol's transition, observation, reward and
+    terminal.
 
     Parameters
     ----------
@@ -89,9 +105,14 @@ class TaskEnv(SteppedEnv):
             self.task = get_task(task).make(**params)
         self.info = self.task.info
         self.action_names = self.info.action_names
-        low, high = self.info.observation_bounds(self.task)
-        self.observation_space = spaces.Box(low, high, dtype=np.float64)
+        cells = self.info.observation_cells(self.task)
+        if cells is None:
+            low, high = self.info.observation_bounds(self.task)
+            self.observation_space = spaces.Box(low, high, dtype=np.float64)
+        else:
+            self.observation_space = spaces.Discrete(cells)
         self.action_space = spaces.Discrete(self.info.n_actions)
+        self._rng = None
         self._now = np.zeros(self.info.state_size)
         self._next = np.zeros(self.info.state_size)
         self._obs_buffer = np.zeros(self.info.obs_size)
@@ -106,26 +127,35 @@ class TaskEnv(SteppedEnv):
         ``seed`` reseeds ``self.np_random`` (the Gymnasium convention).
         """
         super().reset(seed=seed)
+        if seed is not None or self._rng is None:
+            self._rng = _spawned_stream(self.np_random)
         options = reset_options(options, "state")
         if "state" in options:
             given = _finite_state(options["state"], self.info.state_size, "the start state")
             self._check_start(given)
             self._now[:] = given
             self.info.module.observation(self.task.params, self._now, self._obs_buffer)
-        else:
+        elif self.info.drawn_start:
             draws = int(self.info.module.initial_draws(self.task.params))
             reset_once(self.task, self.np_random.random(draws), self._now, self._obs_buffer)
+        else:
+            reset_once(self.task, self._rng, self._now, self._obs_buffer)
         self._begin(self._now)
-        return self._obs_buffer.copy(), {}
+        return self._observation(), {}
+
+    def _observation(self):
+        if isinstance(self.observation_space, spaces.Discrete):
+            return int(self._obs_buffer[0])
+        return self._obs_buffer.copy()
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Apply ``action`` through the task's compiled protocol functions."""
         action = self._checked_action(action)
-        reward, terminated = step_once(self.task, self._now, action, self._next, self._obs_buffer)
+        reward, terminated = step_once(self.task, self._now, action, self._next, self._obs_buffer, self._rng)
         self._now, self._next = self._next, self._now
         self._state = self._now
         terminated = bool(terminated)
-        return self._obs_buffer.copy(), float(reward), terminated, self._truncated(terminated), {}
+        return self._observation(), float(reward), terminated, self._truncated(terminated), {}
 
     @property
     def state(self) -> tuple[float, ...] | None:

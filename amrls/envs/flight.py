@@ -17,6 +17,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from amrls.envs.protocol import drawn
 from amrls.utils.jit import kernel
 
 GRAD = math.pi / 180
@@ -73,11 +74,11 @@ def simulate(module, params, controller: Callable[[np.ndarray], float], seconds:
     calls a failure (NaN if none). The flight goes on past a failure, so a figure
     can show what follows; the task's episode would end there.
     """
-    tau = params[module.P_TAU]
+    tau = params.tau
     n = int(round(seconds / tau))
     states = np.zeros((n + 1, module.STATE_SIZE))
     delta = np.zeros(n)
-    module.initial(params, np.zeros(1), states[0])
+    module.initial(params, drawn([0.0]), states[0])  # a fixed start: the one number is not read
     obs = np.zeros(module.OBS_SIZE)
     failed_at = math.nan
     for k in range(n):

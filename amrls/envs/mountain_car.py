@@ -42,8 +42,8 @@ always holds on arrival), and its reward on the goal step is -1. Below the
 goal the two models are the same, step for step.
 
 Task protocol (:mod:`amrls.envs.protocol`): the constants below are the
-defaults of :data:`PARAMETERS`, and every compiled function reads them from
-the parameter array ``params``; the Gymnasium wrapper
+defaults of :data:`PARAMETERS`, and every compiled function reads them by
+name from ``params``; the Gymnasium wrapper
 :class:`amrls.envs.classic_gym.MountainCarEnv` and the compiled control loop
 execute these same functions.
 """
@@ -54,6 +54,7 @@ import math
 
 import numpy as np
 
+from amrls.envs.protocol import default_parameters, random_uniform
 from amrls.utils.jit import kernel
 
 # Eq. (5.4).
@@ -100,11 +101,10 @@ PARAMETERS = {
     "start_high": START_HIGH,
     "random_start": 0.0,  # 1: start anywhere in the state box (exploring starts) instead of [start_low, start_high)
 }
-"""Parameter names and defaults (Eq. 5.4, §5.4.1), in the order of the parameter array."""
-(P_MIN_POSITION, P_MAX_POSITION, P_MAX_SPEED, P_FORCE, P_GRAVITY, P_GOAL_POSITION, P_STEP_REWARD, P_GOAL_REWARD,
- P_START_LOW, P_START_HIGH, P_RANDOM_START) = range(len(PARAMETERS))
-DEFAULT_PARAMS = np.array(list(PARAMETERS.values()))
-"""The default parameter array."""
+"""Parameter names and defaults (Eq. 5.4, §5.4.1)."""
+RANDOM_START = "random_start"
+DEFAULT_PARAMS = default_parameters(NAME, PARAMETERS)
+"""The default parameters."""
 STATE_SIZE = OBS_SIZE = 2
 ACTION_NAMES = ("reverse", "coast", "forward")
 SUCCESS = "goal"
@@ -112,8 +112,8 @@ SUCCESS = "goal"
 
 def observation_bounds(params):
     """Eq. (5.4)'s bound1 for ``x`` and bound2 for ``v``."""
-    return (np.array([params[P_MIN_POSITION], -params[P_MAX_SPEED]]),
-            np.array([params[P_MAX_POSITION], params[P_MAX_SPEED]]))
+    return (np.array([params.min_position, -params.max_speed]),
+            np.array([params.max_position, params.max_speed]))
 
 
 def default_features():
@@ -131,7 +131,7 @@ def mountain_car_step(params, x, v, action):
     Parameters
     ----------
     params : float64 array
-        The parameter array (:data:`PARAMETERS`).
+        The task's parameters (:data:`PARAMETERS`, read by name).
     x, v : float
         Position in ``[-1.2, 0.5]`` and velocity in ``[-0.07, 0.07]``.
     action : int
@@ -147,9 +147,9 @@ def mountain_car_step(params, x, v, action):
     reached_goal : bool
         ``x' >= 0.5``: the episode terminates.
     """
-    min_position, max_position, max_speed = params[P_MIN_POSITION], params[P_MAX_POSITION], params[P_MAX_SPEED]
+    min_position, max_position, max_speed = params.min_position, params.max_position, params.max_speed
     # Same association as Gymnasium, v + (a·F + cos·(-G)), so the two agree bit for bit.
-    v = v + ((action - 1) * params[P_FORCE] + math.cos(3.0 * x) * (-params[P_GRAVITY]))
+    v = v + ((action - 1) * params.force + math.cos(3.0 * x) * (-params.gravity))
     if v < -max_speed:
         v = -max_speed
     elif v > max_speed:
@@ -161,33 +161,34 @@ def mountain_car_step(params, x, v, action):
         x = max_position
     if x == min_position and v < 0.0:
         v = 0.0
-    return x, v, bool(x >= params[P_GOAL_POSITION])
+    return x, v, bool(x >= params.goal_position)
 
 
 @kernel
 def initial_draws(params):
     """One uniform number for the standard start, two for a start anywhere in the box."""
-    return 2 if params[P_RANDOM_START] != 0.0 else 1
+    return 2 if params.random_start != 0.0 else 1
 
 
 @kernel
-def initial(params, u, state):
+def initial(params, rng, state):
     """``x = low + (high − low)·u``, ``v = 0`` (numpy's ``Generator.uniform`` formula, so Gymnasium's start
     for the same number); with ``random_start``, ``x ~ U[−1.2, 0.5)``, ``v ~ U[−0.07, 0.07)`` (Sutton &
-    Barto's exploring starts; the dissertation does not say where its episodes start)."""
-    if params[P_RANDOM_START] != 0.0:
-        low, high, speed = params[P_MIN_POSITION], params[P_MAX_POSITION], params[P_MAX_SPEED]
-        state[0] = low + (high - low) * u[0]
-        state[1] = -speed + 2.0 * speed * u[1]
+    Barto's exploring starts; the dissertation does not say where its episodes start). The numbers come
+    from ``rng``, ``x``'s first."""
+    if params.random_start != 0.0:
+        low, high, speed = params.min_position, params.max_position, params.max_speed
+        state[0] = low + (high - low) * random_uniform(rng)
+        state[1] = -speed + 2.0 * speed * random_uniform(rng)
     else:
-        low, high = params[P_START_LOW], params[P_START_HIGH]
-        state[0] = low + (high - low) * u[0]
+        low, high = params.start_low, params.start_high
+        state[0] = low + (high - low) * random_uniform(rng)
         state[1] = 0.0
 
 
 @kernel
-def transition(params, state, action, next_state):
-    """:func:`mountain_car_step` over state arrays."""
+def transition(params, rng, state, action, next_state):
+    """:func:`mountain_car_step` over state arrays (deterministic: ``rng`` is not read)."""
     x, v, _ = mountain_car_step(params, state[0], state[1], action)
     next_state[0], next_state[1] = x, v
 
@@ -201,10 +202,10 @@ def observation(params, state, obs):
 @kernel
 def terminal(params, state):
     """The top of the mountain, ``x >= 0.5``, ends the episode."""
-    return bool(state[0] >= params[P_GOAL_POSITION])
+    return bool(state[0] >= params.goal_position)
 
 
 @kernel
 def reward(params, state, action, next_state):
     """Reward of §5.4.1: 0 on the step that reaches the goal, −1 otherwise."""
-    return params[P_GOAL_REWARD] if terminal(params, next_state) else params[P_STEP_REWARD]
+    return params.goal_reward if terminal(params, next_state) else params.step_reward

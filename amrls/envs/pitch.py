@@ -73,9 +73,9 @@ shrinks), ``− toward_reward`` otherwise, ``+ band_reward`` (0.1) when
 error, for experiments with the reward).
 
 Task protocol (:mod:`amrls.envs.protocol`): every compiled function reads its
-constants from the parameter array ``params`` (:data:`PARAMETERS`), so a
-variant (the step command, another q reading, a larger disturbance) is a
-different array, not different code.
+constants by name from ``params`` (:data:`PARAMETERS`), so a variant (the step
+command, another q reading, a larger disturbance) is different parameters, not
+different code.
 """
 
 from __future__ import annotations
@@ -85,6 +85,7 @@ import math
 import numpy as np
 
 from amrls.envs.flight import GRAD, approach_reward
+from amrls.envs.protocol import default_parameters, random_uniform
 from amrls.utils.jit import kernel
 
 # §5.5.1.
@@ -134,16 +135,14 @@ PARAMETERS = {
     "band_reward": 0.1,
     "error_cost": 0.0,  # − error_cost·|e|/theta_limit every step that does not fail
 }
-"""Parameter names and defaults (§5.5.1; the reward after §5.5.2), in the order of the parameter array.
+"""Parameter names and defaults (§5.5.1; the reward after §5.5.2).
 
 Only the nonzero entries of A and B are parameters (A's third column and row
 θ̇'s other entries are structurally zero: θ is an integrator of q).
 """
-(P_A11, P_A12, P_A21, P_A22, P_A32, P_B1, P_B2, P_TAU, P_ELEVATOR_STEP, P_ALPHA_LIMIT, P_Q_LIMIT, P_Q_ON_RATE,
- P_THETA_LIMIT, P_BAND, P_REACH_TIME, P_HOLD_TIME, P_THETA0, P_THETA_REF, P_RANDOM_START, P_FAILURE_REWARD,
- P_STEP_REWARD, P_TOWARD_REWARD, P_BAND_REWARD, P_ERROR_COST) = range(len(PARAMETERS))
-DEFAULT_PARAMS = np.array(list(PARAMETERS.values()))
-"""The default parameter array."""
+RANDOM_START = "random_start"
+DEFAULT_PARAMS = default_parameters(NAME, PARAMETERS)
+"""The default parameters."""
 STATE_SIZE = 4  # α, q, θ, step count k
 OBS_SIZE = 3  # α, q, e = θ − θ_ref
 N_ACTIONS = len(ELEVATOR_DEGREES)
@@ -153,39 +152,39 @@ NEUTRAL = N_ACTIONS // 2
 """The action of δ_e = 0."""
 
 
-def parameters(**overrides) -> np.ndarray:
-    """The parameter array with ``overrides`` (by name); an unknown name is a ``ValueError``."""
+def parameters(**overrides):
+    """The parameters with ``overrides`` (by name); an unknown name is a ``ValueError``."""
     from amrls.envs.protocol import get_task
 
     return get_task(NAME).make(**overrides).params
 
 
-def step_command_params(reference: float = STEP_COMMAND, **overrides) -> np.ndarray:
+def step_command_params(reference: float = STEP_COMMAND, **overrides):
     """The step-command variant: at rest, θ_ref = ``reference`` (rad)."""
     return parameters(theta0=0.0, theta_ref=reference, **overrides)
 
 
 def success_steps(params) -> int:
     """Steps an episode must last to succeed: ``(reach_time + hold_time) / tau`` (module docstring)."""
-    return int(round((params[P_REACH_TIME] + params[P_HOLD_TIME]) / params[P_TAU]))
+    return int(round((params.reach_time + params.hold_time) / params.tau))
 
 
 def reach_steps(params) -> int:
     """The step from which ``|e| ≥ band`` is a failure: ``ceil(reach_time / tau)``."""
-    return int(math.ceil(params[P_REACH_TIME] / params[P_TAU] - 1e-9))
+    return int(math.ceil(params.reach_time / params.tau - 1e-9))
 
 
 def system_matrices(params=DEFAULT_PARAMS) -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B)`` of §5.5.1 as arrays (3×3, 3×1) from the parameter array."""
-    A = np.array([[params[P_A11], params[P_A12], 0.0], [params[P_A21], params[P_A22], 0.0], [0.0, params[P_A32], 0.0]])
-    B = np.array([[params[P_B1]], [params[P_B2]], [0.0]])
+    """``(A, B)`` of §5.5.1 as arrays (3×3, 3×1) from the parameters."""
+    A = np.array([[params.a11, params.a12, 0.0], [params.a21, params.a22, 0.0], [0.0, params.a32, 0.0]])
+    B = np.array([[params.b1], [params.b2], [0.0]])
     return A, B
 
 
 def state_limits(params) -> np.ndarray:
     """The §5.5.1 limits of ``(α, q, θ)`` as bounds on the state (the q bound as ``q_limit_on_pitch_rate`` says)."""
-    q_limit = params[P_Q_LIMIT] / abs(params[P_A32]) if params[P_Q_ON_RATE] != 0.0 else params[P_Q_LIMIT]
-    return np.array([params[P_ALPHA_LIMIT], q_limit, params[P_THETA_LIMIT]])
+    q_limit = params.q_limit / abs(params.a32) if params.q_limit_on_pitch_rate != 0.0 else params.q_limit
+    return np.array([params.alpha_limit, q_limit, params.theta_limit])
 
 
 def observation_bounds(params):
@@ -195,7 +194,7 @@ def observation_bounds(params):
     failing step ends in is still inside the box.
     """
     limits = state_limits(params)
-    high = np.array([2 * limits[0], 2 * limits[1], 2 * limits[2] + abs(params[P_THETA_REF])])
+    high = np.array([2 * limits[0], 2 * limits[1], 2 * limits[2] + abs(params.theta_ref)])
     return -high, high
 
 
@@ -214,25 +213,25 @@ CMAC_TABLE_SIZE = 2048
 @kernel
 def elevator(params, action):
     """δ_e (rad) of ``action``: ``(action − 5)·2°``."""
-    return (action - 5) * params[P_ELEVATOR_STEP]
+    return (action - 5) * params.elevator_step
 
 
 @kernel
 def pitch_step(params, alpha, q, theta, delta):
     """One Euler step of §5.5.1: ``X + TAU·(A·X + B·δ_e)``; returns the new ``(α, q, θ)``."""
-    tau = params[P_TAU]
-    alpha_dot = params[P_A11] * alpha + params[P_A12] * q + params[P_B1] * delta
-    q_dot = params[P_A21] * alpha + params[P_A22] * q + params[P_B2] * delta
-    theta_dot = params[P_A32] * q
+    tau = params.tau
+    alpha_dot = params.a11 * alpha + params.a12 * q + params.b1 * delta
+    q_dot = params.a21 * alpha + params.a22 * q + params.b2 * delta
+    theta_dot = params.a32 * q
     return alpha + tau * alpha_dot, q + tau * q_dot, theta + tau * theta_dot
 
 
 @kernel
 def out_of_limits(params, alpha, q, theta):
     """Whether a state variable has left its §5.5.1 limit (the q limit as ``q_limit_on_pitch_rate`` says)."""
-    rate = q * params[P_A32] if params[P_Q_ON_RATE] != 0.0 else q
-    return bool(abs(alpha) > params[P_ALPHA_LIMIT] or abs(rate) > params[P_Q_LIMIT]
-                or abs(theta) > params[P_THETA_LIMIT])
+    rate = q * params.a32 if params.q_limit_on_pitch_rate != 0.0 else q
+    return bool(abs(alpha) > params.alpha_limit or abs(rate) > params.q_limit
+                or abs(theta) > params.theta_limit)
 
 
 @kernel
@@ -240,22 +239,22 @@ def failed(params, state):
     """Failure (module docstring): out of limits, or past the deadline with ``|θ − θ_ref| ≥ band``."""
     if out_of_limits(params, state[0], state[1], state[2]):
         return True
-    late = state[3] * params[P_TAU] >= params[P_REACH_TIME] - 1e-9
-    return bool(late and abs(state[2] - params[P_THETA_REF]) >= params[P_BAND])
+    late = state[3] * params.tau >= params.reach_time - 1e-9
+    return bool(late and abs(state[2] - params.theta_ref) >= params.band)
 
 
 @kernel
 def initial_draws(params):
     """One uniform number for a random θ0, none for the fixed disturbance."""
-    return 1 if params[P_RANDOM_START] != 0.0 else 0
+    return 1 if params.random_start != 0.0 else 0
 
 
 @kernel
-def initial(params, u, state):
-    """``α = q = 0``, ``θ = theta0`` (or uniform in ±|theta0|), step 0."""
-    theta0 = params[P_THETA0]
-    if params[P_RANDOM_START] != 0.0:
-        theta0 = abs(theta0) * (2.0 * u[0] - 1.0)
+def initial(params, rng, state):
+    """``α = q = 0``, ``θ = theta0`` (or uniform in ±|theta0|, one number from ``rng``), step 0."""
+    theta0 = params.theta0
+    if params.random_start != 0.0:
+        theta0 = abs(theta0) * (2.0 * random_uniform(rng) - 1.0)
     state[0], state[1], state[2], state[3] = 0.0, 0.0, theta0, 0.0
 
 
@@ -267,15 +266,15 @@ def continuous_transition(params, state, delta, next_state):
 
 
 @kernel
-def transition(params, state, action, next_state):
-    """:func:`continuous_transition` under the elevator angle of ``action``."""
+def transition(params, rng, state, action, next_state):
+    """:func:`continuous_transition` under the elevator angle of ``action`` (deterministic: ``rng`` is not read)."""
     continuous_transition(params, state, elevator(params, action), next_state)
 
 
 @kernel
 def observation(params, state, obs):
     """The agent sees ``(α, q, θ − θ_ref)``."""
-    obs[0], obs[1], obs[2] = state[0], state[1], state[2] - params[P_THETA_REF]
+    obs[0], obs[1], obs[2] = state[0], state[1], state[2] - params.theta_ref
 
 
 @kernel
@@ -288,9 +287,9 @@ def terminal(params, state):
 def reward(params, state, action, next_state):
     """§5.5.2's reward form on the pitch error e: failure, else ``±toward`` by the sign of ``e·ė``, ``+band``."""
     if failed(params, next_state):
-        return params[P_FAILURE_REWARD]
-    e = next_state[2] - params[P_THETA_REF]
-    e_dot = params[P_A32] * next_state[1]  # ė = θ̇ = a32·q
-    r = approach_reward(e, e_dot, params[P_STEP_REWARD], params[P_TOWARD_REWARD], params[P_BAND],
-                        params[P_BAND_REWARD])
-    return r - params[P_ERROR_COST] * abs(e) / params[P_THETA_LIMIT]
+        return params.failure_reward
+    e = next_state[2] - params.theta_ref
+    e_dot = params.a32 * next_state[1]  # ė = θ̇ = a32·q
+    r = approach_reward(e, e_dot, params.step_reward, params.toward_reward, params.band,
+                        params.band_reward)
+    return r - params.error_cost * abs(e) / params.theta_limit

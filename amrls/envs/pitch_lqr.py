@@ -80,7 +80,7 @@ def lqr_controller(design: LQRDesign, params=pitch.DEFAULT_PARAMS, rounded: bool
     ``rounded``: the nearest of the 11 elevator angles (:func:`nearest_action`); else unsaturated.
     """
     k1, k2, k3 = (float(v) for v in design.K[0])
-    ref = float(params[pitch.P_THETA_REF])
+    ref = float(params.theta_ref)
 
     def unsaturated(obs):
         return -k1 * obs[0] - k2 * obs[1] - k3 * (obs[2] + ref) + design.nbar * ref
@@ -92,7 +92,7 @@ def lqr_controller(design: LQRDesign, params=pitch.DEFAULT_PARAMS, rounded: bool
 
 def nearest_action(params, delta: float) -> int:
     """The action whose elevator angle is nearest ``delta`` (rad): ``clip(round(δ/2°) + 5, 0, 10)``."""
-    step = params[pitch.P_ELEVATOR_STEP]
+    step = params.elevator_step
     return int(min(max(round(delta / step) + pitch.NEUTRAL, 0), pitch.N_ACTIONS - 1))
 
 
@@ -127,11 +127,11 @@ def step_response(result: Rollout, params) -> tuple[np.ndarray, float]:
     (θ0 = −0.2, θ_ref = 0) have the same error dynamics (``tests/test_pitch.py``),
     so one rollout gives both the figure and the step metrics.
     """
-    theta0, ref = params[pitch.P_THETA0], params[pitch.P_THETA_REF]
+    theta0, ref = params.theta0, params.theta_ref
     return result.theta - theta0, float(ref - theta0)
 
 
 def rollout_metrics(result: Rollout, params) -> StepMetrics:
     """:func:`step_metrics` of a rollout's step response (:func:`step_response`)."""
     y, reference = step_response(result, params)
-    return step_metrics(result.t, y, reference, result.delta, params[pitch.P_TAU])
+    return step_metrics(result.t, y, reference, result.delta, params.tau)

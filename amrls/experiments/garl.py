@@ -263,8 +263,8 @@ def run_ac(*, runs: int, seed: int, stream: int, first_run: int, jobs) -> Policy
 def linearised_cartpole(params=cp.DEFAULT_PARAMS) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` of Eqs. (5.2)–(5.3) linearised at the upright rest state (sin θ ≈ θ, cos θ ≈ 1, θ̇² ≈ 0),
     state ``(x, ẋ, θ, θ̇)``, input the force F (N)."""
-    g, m_p, m = params[cp.P_GRAVITY], params[cp.P_POLE_MASS], params[cp.P_TOTAL_MASS]
-    l = params[cp.P_HALF_LENGTH]
+    g, m_p, m = params.gravity, params.pole_mass, params.total_mass
+    l = params.pole_half_length
     denom = l * (4.0 / 3.0 - m_p / m)
     a_tt, b_t = g / denom, -1.0 / (m * denom)  # θ̈ = a_tt θ + b_t F
     a_xt, b_x = -m_p * l * a_tt / m, 1.0 / m - m_p * l * b_t / m  # ẍ = F/m − m_p l θ̈ / m
@@ -285,13 +285,12 @@ def lqr_gain() -> np.ndarray:
 @njit(cache=True)
 def saturated_lqr_steps(params, gain, starts, max_steps, limit, out_steps, explicit=False):
     """Steps the cart-pole lasts from each start under ``F = clip(−gain·s, ±limit)`` (a continuous force:
-    the task's push magnitude set to ``|F|`` each step, its sign the action).
+    :func:`~amrls.envs.cartpole.cartpole_pushed`, the task's step under a force that need not be ±F).
 
     ``explicit``: Gymnasium's default ``kinematics_integrator="euler"`` (positions from the *old* velocities)
     instead of §5.3.1's semi-implicit Euler; the velocities are the same in both, so the task's step is taken
     and its positions redone.
     """
-    p = params.copy()
     state = np.empty(4)
     nxt = np.empty(4)
     for s in range(starts.shape[0]):
@@ -302,14 +301,15 @@ def saturated_lqr_steps(params, gain, starts, max_steps, limit, out_steps, expli
             for j in range(4):
                 u -= gain[j] * state[j]
             u = min(max(u, -limit), limit)
-            p[cp.P_FORCE] = abs(u)
-            cp.transition(p, state, 1 if u > 0.0 else 0, nxt)
+            force = abs(u) if u > 0.0 else -abs(u)  # the push of magnitude |u| in the direction of action 1 or 0
+            nxt[0], nxt[1], nxt[2], nxt[3], _ = cp.cartpole_pushed(params, state[0], state[1], state[2], state[3],
+                                                                   force)
             if explicit:
-                nxt[0] = state[0] + p[cp.P_TAU] * state[1]
-                nxt[2] = state[2] + p[cp.P_TAU] * state[3]
+                nxt[0] = state[0] + params.tau * state[1]
+                nxt[2] = state[2] + params.tau * state[3]
             state[:] = nxt
             steps += 1
-            if cp.terminal(p, state):
+            if cp.terminal(params, state):
                 break
         out_steps[s] = steps
 

@@ -128,7 +128,7 @@ class PitchRecords(ControlRecords):
     def rollout(self, k: int) -> lqr.Rollout:
         """Run k's flight as a :class:`~amrls.envs.pitch_lqr.Rollout`."""
         f = self.flights[k]
-        t = np.arange(f.shape[0]) * PARAMS[pitch.P_TAU]
+        t = np.arange(f.shape[0]) * PARAMS.tau
         return lqr.Rollout(t, f[:, 0], f[:, 1], f[:, 2], f[:-1, 3], float(self.flight_failed_at[k]))
 
 

@@ -45,11 +45,12 @@ from amrls.ensemble import (
     run_state,
     select_action,
 )
-from amrls.envs.protocol import Task, get_task, task_initial_draws, task_reset, task_step
+from amrls.envs.protocol import Task, get_task, task_reset, task_step
 from amrls.exploration.rules import EPSILON_GREEDY, exploration_parameter
 from amrls.features.encoders import encode_learners
-from amrls.features.maps import FeatureMap, compile_feature_maps
+from amrls.features.maps import compile_feature_maps
 from amrls.runner.control import _run_one as _control_episodes
+from amrls.runner.control import task_feature_maps
 from amrls.runner.threads import numba_threads
 from amrls.utils.clock import thread_cpu_time
 from amrls.utils.jit import kernel
@@ -224,7 +225,7 @@ def _tabular_greedy_batch(cum, nxt, rew, done, n_out, start_cum, cap, episodes, 
 
 
 @njit(cache=True, parallel=True)
-def _control_budget_batch(task, state_size, obs_size, n_draws, n_actions, first_episode, budget, episode_cap,
+def _control_budget_batch(task, state_size, obs_size, n_actions, first_episode, budget, episode_cap,
                           features, ensemble, state, out_steps, out_return, out_terminated, out_episodes, out_cpu):
     """The control loop's episodes (:func:`amrls.runner.control._run_one`, one at a time) until each run has used
     ``budget`` steps."""
@@ -234,12 +235,12 @@ def _control_budget_batch(task, state_size, obs_size, n_draws, n_actions, first_
         t0 = thread_cpu_time()
         buffers = allocate_buffers(m, n_actions, max_active)
         run = run_state(state, r)
-        states, obs, uniforms = np.zeros((2, state_size)), np.zeros(obs_size), np.zeros(n_draws)
+        states, obs = np.zeros((2, state_size)), np.zeros(obs_size)
         used = 0
         k = 0
         while k < out_steps.shape[1] and used < budget:
             _control_episodes(task, first_episode + k, 1, episode_cap, 0, features, ensemble, run, buffers, states,
-                              obs, uniforms, out_steps[r, k:k + 1], out_return[r, k:k + 1], out_terminated[r, k:k + 1])
+                              obs, out_steps[r, k:k + 1], out_return[r, k:k + 1], out_terminated[r, k:k + 1])
             used += out_steps[r, k]
             k += 1
         out_episodes[r] = k
@@ -247,22 +248,19 @@ def _control_budget_batch(task, state_size, obs_size, n_draws, n_actions, first_
 
 
 @kernel
-def _control_greedy(task, episodes, episode_cap, feature_maps, ensemble, state, buffers, states, obs, uniforms,
-                    out):
+def _control_greedy(task, episodes, episode_cap, feature_maps, ensemble, state, buffers, states, obs, out):
     """``out[0]`` the mean return, ``out[1]`` the mean steps of ``episodes`` exploration-free episodes without
     learning, each at most ``episode_cap`` steps (``state.rng``: the evaluation's stream)."""
     n_actions = buffers.values.shape[2] - 1
     total = 0.0
     length = 0.0
     for _ in range(episodes):
-        for j in range(task_initial_draws(task)):
-            uniforms[j] = uniform(state.rng)
         cur = 0
-        task_reset(task, uniforms, states[cur], obs)
+        task_reset(task, state.rng, states[cur], obs)
         for steps in range(episode_cap):
             encode_learners(feature_maps, obs, buffers.features[0], buffers.counts[0])
             a = select_action(ensemble, state, buffers, 0, EPSILON_GREEDY, 0.0, n_actions)
-            reward, terminated = task_step(task, states[cur], a, states[1 - cur], obs)
+            reward, terminated = task_step(task, states[cur], a, states[1 - cur], obs, state.rng)
             cur = 1 - cur
             total += reward
             length += 1.0
@@ -273,14 +271,14 @@ def _control_greedy(task, episodes, episode_cap, feature_maps, ensemble, state, 
 
 
 @njit(cache=True, parallel=True)
-def _control_greedy_batch(task, state_size, obs_size, n_draws, n_actions, episodes, episode_cap, features, ensemble,
-                          state, out):
+def _control_greedy_batch(task, state_size, obs_size, n_actions, episodes, episode_cap, features, ensemble, state,
+                          out):
     m = ensemble.int_params.shape[0]
     max_active = features.n_active.max()
     for r in prange(state.W.shape[0]):
         buffers = allocate_buffers(m, n_actions, max_active)
         _control_greedy(task, episodes, episode_cap, features, ensemble, run_state(state, r), buffers,
-                        np.zeros((2, state_size)), np.zeros(obs_size), np.zeros(n_draws), out[r])
+                        np.zeros((2, state_size)), np.zeros(obs_size), out[r])
 
 
 # --------------------------------------------------------------------------- records and entry points
@@ -400,11 +398,7 @@ def _episode_outputs(runs: int, max_episodes: int):
 
 def _control_parts(spec: EnsembleSpec, task, feature_maps):
     task = task if isinstance(task, Task) else get_task(task).make()
-    info = task.info
-    maps = (feature_maps,) * spec.m if isinstance(feature_maps, FeatureMap) else tuple(feature_maps)
-    if len(maps) != spec.m:
-        raise ValueError(f"give one feature map, or one per learner ({spec.m}); got {len(maps)}")
-    return task, info, compile_feature_maps(maps), int(info.module.initial_draws(task.params))
+    return task, task.info, compile_feature_maps(task_feature_maps(spec, task, feature_maps))
 
 
 def greedy_control(spec: EnsembleSpec, task: str | Task, feature_maps, state: AgentState, *, episodes: int,
@@ -412,10 +406,10 @@ def greedy_control(spec: EnsembleSpec, task: str | Task, feature_maps, state: Ag
                    jobs: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Each run's (mean return, mean steps) of ``episodes`` exploration-free episodes of the trained ``state``
     on ``task`` (module docstring); ``feature_maps`` as in :func:`~amrls.runner.control.run_control`."""
-    task, info, features, n_draws = _control_parts(spec, task, feature_maps)
+    task, info, features = _control_parts(spec, task, feature_maps)
     out = np.zeros((state.W.shape[0], 2))
     with numba_threads(jobs):
-        _control_greedy_batch(task, info.state_size, info.obs_size, n_draws, info.n_actions, episodes, episode_cap,
+        _control_greedy_batch(task, info.state_size, info.obs_size, info.n_actions, episodes, episode_cap,
                               features, spec.compile(), _eval_state(state, seed, stream, first_run), out)
     return out[:, 0], out[:, 1]
 
@@ -428,14 +422,14 @@ def run_control_budget(spec: EnsembleSpec, task: str | Task, feature_maps, *, ru
     """:func:`run_tabular` for a control task of the task protocol (cart-pole, mountain car, a user's own) with
     one feature map per learner (or one for all)."""
     _check(runs, budget, max_episodes, first_run)
-    task, info, features, n_draws = _control_parts(spec, task, feature_maps)
+    task, info, features = _control_parts(spec, task, feature_maps)
     compiled = spec.compile()
     if state is None:
         state = allocate_state(compiled, runs, int(features.n_features.max()), info.n_actions, seed, first_run,
                                stream=stream)
     out_steps, out_return, out_terminated, out_episodes, out_cpu = _episode_outputs(runs, max_episodes)
     with numba_threads(jobs):
-        _control_budget_batch(task, info.state_size, info.obs_size, n_draws, info.n_actions, first_episode, budget,
+        _control_budget_batch(task, info.state_size, info.obs_size, info.n_actions, first_episode, budget,
                               episode_cap, features, compiled, state, out_steps, out_return, out_terminated,
                               out_episodes, out_cpu)
     greedy, greedy_steps = np.full(runs, np.nan), np.full(runs, np.nan)

@@ -31,24 +31,24 @@ from amrls.ensemble import (
     ensemble_step,
     select_action,
 )
-from amrls.envs.protocol import Task, get_task, task_initial_draws, task_reset, task_step
+from amrls.envs.protocol import Task, get_task, task_reset, task_step
 from amrls.exploration.rules import exploration_parameter
 from amrls.features.encoders import encode_learners
 from amrls.features.maps import FeatureMap, compile_feature_maps
 from amrls.runner.threads import run_compiled, run_slice
 from amrls.utils.jit import kernel
-from amrls.utils.rng import uniform
 
 
 @kernel(nogil=True)
 def _run_one(task, first_episode, max_episodes, episode_cap, success_steps, feature_maps, ensemble, state, buffers,
-             states, obs, uniforms, out_steps, out_return, out_terminated):
+             states, obs, out_steps, out_return, out_terminated):
     """One run (§3.2.2's learning procedure, episode after episode); returns the number of episodes run.
 
     The episodes are numbered from ``first_episode`` (the exploration schedule
     and staged weights read the number): a run that goes on from a saved agent.
     ``states`` holds the task's state at t and t+1 (rows that swap roles every
-    step), ``obs`` what the learners see, ``uniforms`` the start's random numbers.
+    step), ``obs`` what the learners see. The task draws its start and its transitions from the run's
+    stream ``state.rng``, the learners' stream (:mod:`amrls.envs.protocol`).
     """
     n_actions = buffers.values.shape[2] - 1
     explore_kind = int(ensemble.explore[0])
@@ -56,10 +56,8 @@ def _run_one(task, first_episode, max_episodes, episode_cap, success_steps, feat
         episode = first_episode + k
         begin_episode(ensemble, state, episode)
         explore_param = exploration_parameter(ensemble.explore, episode)
-        for j in range(task_initial_draws(task)):
-            uniforms[j] = uniform(state.rng)
         cur = 0
-        task_reset(task, uniforms, states[cur], obs)
+        task_reset(task, state.rng, states[cur], obs)
         now = 0
         encode_learners(feature_maps, obs, buffers.features[now], buffers.counts[now])
         a = select_action(ensemble, state, buffers, now, explore_kind, explore_param, n_actions)
@@ -67,7 +65,7 @@ def _run_one(task, first_episode, max_episodes, episode_cap, success_steps, feat
         total = 0.0
         terminated = False
         while True:
-            reward, terminated = task_step(task, states[cur], a, states[1 - cur], obs)
+            reward, terminated = task_step(task, states[cur], a, states[1 - cur], obs, state.rng)
             cur = 1 - cur
             steps += 1
             total += reward
@@ -127,6 +125,30 @@ class ControlRecords:
                        round(float(self.cpu_seconds[k]), 6))
 
 
+def task_feature_maps(spec: EnsembleSpec, task: Task, feature_maps=None) -> tuple[FeatureMap, ...]:
+    """One feature map per learner of ``spec`` for ``task`` (one for all, one each, or the task's default),
+    each checked to read what the task observes: as many numbers, or its cells for a tabular map."""
+    info = task.info
+    if feature_maps is None:
+        feature_maps = info.default_features()
+    maps = (feature_maps,) * spec.m if isinstance(feature_maps, FeatureMap) else tuple(feature_maps)
+    if len(maps) != spec.m:
+        raise ValueError(f"give one feature map, or one per learner ({spec.m}); got {len(maps)}")
+    cells = info.observation_cells(task)
+    for fm in maps:  # a map reading more numbers than the task shows would read past the observation
+        if fm.kind == "tabular":
+            if cells is None:
+                raise ValueError(f"feature map {fm.label} reads a cell number, but task {info.name!r} observes "
+                                 f"{info.obs_size} continuous numbers (it declares no observation_cells): use a "
+                                 f"map over its box (grid, tiles)")
+            if fm.n_states < cells:
+                raise ValueError(f"feature map {fm.label} has {fm.n_states} states; task {info.name!r} observes "
+                                 f"{cells} cells: use FeatureMap.tabular({cells})")
+        elif fm.dim != info.obs_size:
+            raise ValueError(f"feature map {fm.label} reads {fm.dim} numbers; task {info.name!r} observes "
+                             f"{info.obs_size}")
+    return maps
+
 
 def run_control(spec: EnsembleSpec, task: str | Task, feature_maps=None, *, runs: int, max_episodes: int,
                 episode_cap: int, success_steps: int = 0, seed: int = 0, stream: int | None = None,
@@ -137,29 +159,21 @@ def run_control(spec: EnsembleSpec, task: str | Task, feature_maps=None, *, runs
 
     ``feature_maps`` is one :class:`FeatureMap` for every learner, or one per
     learner (aggregation based on featurization); default: the task's
-    ``default_features()``. ``random_start`` sets the task's ``random_start``
-    parameter (cart-pole: Gymnasium's ±0.05 start; mountain car: anywhere in
-    the state box). ``state`` (an :class:`AgentState` of ``runs`` runs, e.g. an
+    ``default_features()``. ``random_start`` switches on the random start the
+    task declares (its ``RANDOM_START`` parameter; cart-pole: Gymnasium's ±0.05
+    start; mountain car: anywhere in the state box); a task that declares none
+    is an error. ``state`` (an :class:`AgentState` of ``runs`` runs, e.g. an
     :class:`~amrls.ensemble.AMRLSAgent`'s) goes on learning in place instead of
     fresh learners, its episodes numbered from ``first_episode``
     (``seed``, ``stream`` and ``first_run`` are then unused: the streams are the state's).
     """
     task = task if isinstance(task, Task) else get_task(task).make()
-    if random_start:
-        task = task.with_params(random_start=1.0)
     info = task.info
+    if random_start:
+        task = info.random_start_task(task)
     if min(runs, max_episodes, episode_cap) < 1 or success_steps < 0 or first_run < 0:
         raise ValueError("runs, max_episodes and episode_cap must be ≥ 1; success_steps and first_run ≥ 0")
-    if feature_maps is None:
-        feature_maps = info.default_features()
-    maps = (feature_maps,) * spec.m if isinstance(feature_maps, FeatureMap) else tuple(feature_maps)
-    if len(maps) != spec.m:
-        raise ValueError(f"give one feature map, or one per learner ({spec.m}); got {len(maps)}")
-    for fm in maps:  # a map reading more numbers than the task shows would read past the observation
-        if fm.kind == "tabular" or fm.dim != info.obs_size:
-            raise ValueError(f"feature map {fm.label} reads {fm.dim} numbers; task {info.name!r} observes "
-                             f"{info.obs_size}")
-    compiled_features = compile_feature_maps(maps)
+    compiled_features = compile_feature_maps(task_feature_maps(spec, task, feature_maps))
     compiled = spec.compile()
     n_features = int(compiled_features.n_features.max())
     if state is None:
@@ -174,13 +188,12 @@ def run_control(spec: EnsembleSpec, task: str | Task, feature_maps=None, *, runs
     out_terminated = np.zeros((runs, max_episodes), dtype=np.bool_)
     out_episodes = np.zeros(runs, dtype=np.int64)
     out_cpu = np.zeros(runs)
-    n_draws = int(info.module.initial_draws(task.params))
     max_active = int(compiled_features.n_active.max())
 
     def arguments(r):
         return (task, first_episode, max_episodes, episode_cap, success_steps, compiled_features, compiled,
                 run_slice(state, r), allocate_buffers(spec.m, info.n_actions, max_active),
-                np.zeros((2, info.state_size)), np.zeros(info.obs_size), np.zeros(n_draws), out_steps[r],
+                np.zeros((2, info.state_size)), np.zeros(info.obs_size), out_steps[r],
                 out_return[r], out_terminated[r])
 
     run_compiled(_run_one, arguments, runs, jobs, out_episodes, out_cpu)
