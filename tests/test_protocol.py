@@ -225,3 +225,16 @@ def test_array_parameters_are_checked_by_name():
         info.make(layout=[0, 0, 2])
     small = info.make(layout=[[0, 2]], start_cell=0)
     assert small.params.layout.dtype == np.int64 and TaskEnv(small).observation_space.n == 2
+
+
+def test_gymnasiums_toy_text_tables_run_through_run_control():
+    from amrls.runner.budget import TabularMDP
+
+    mdp = TabularMDP.from_gymnasium("FrozenLake-v1", is_slippery=False)
+    task = mdp.task()
+    assert task.name == "tabular_4a" and check_task(task.info.module) == []
+    spec = EnsembleSpec((LearnerSpec("q_lambda", alpha=0.5, gamma=0.95, lam=0.0),),
+                        exploration=ExplorationSpec(start=1.0, end=0.0, rate=0.98, schedule="exponential"))
+    records = run_control(spec, task, mdp.features(), runs=2, max_episodes=400, episode_cap=mdp.cap, seed=0)
+    # The reward is 1 for the goal, 0 for a hole; with ε → 0 every late episode walks to the goal.
+    assert (records.returns[:, -20:] == 1.0).all() and records.returns[:, :20].mean() < 0.5

@@ -495,8 +495,11 @@ class Task:
 
 
 def _fingerprint(module: pytypes.ModuleType) -> str:
+    """A hash of the module's source. A module built at run time (:func:`amrls.envs.tabular.tabular_task`) names
+    the module whose functions it holds and what it adds, ``FINGERPRINT_SOURCE = (module, text)``."""
+    source_module, extra = getattr(module, "FINGERPRINT_SOURCE", (module, ""))
     try:
-        source = inspect.getsource(module)
+        source = inspect.getsource(source_module) + extra
     except (OSError, TypeError):  # no source file (built in an interpreter session): no cache sharing
         source = f"{module.__name__}@{id(module)}"
     return hashlib.sha256(source.encode()).hexdigest()[:16]

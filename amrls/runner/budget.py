@@ -19,17 +19,18 @@ Two things the chapter-5 runners do not do, and the league needs
 
 Tabular tasks (:class:`TabularMDP`) are Gymnasium's toy-text models read from
 their own transition tables (``env.unwrapped.P``: FrozenLake, Taxi,
-CliffWalking), compiled: an episode starts from a draw of the task's
-``initial_state_distrib`` and each step draws the outcome of ``P[s][a]`` —
-what Gymnasium's ``step`` does (``categorical_sample`` of the same table), with
-amrls's random streams instead of NumPy's, so the runs agree with Gymnasium's
-in distribution, not draw for draw (``tests/test_league.py`` checks the tables
-and a deterministic task step for step).
+CliffWalking) and run as tasks of the task protocol (:mod:`amrls.envs.tabular`,
+the tables as parameters) in the control loop: an episode starts from a draw of
+the task's ``initial_state_distrib`` and each step draws the outcome of
+``P[s][a]`` — what Gymnasium's ``step`` does (``categorical_sample`` of the same
+table), with amrls's random streams instead of NumPy's, so the runs agree with
+Gymnasium's in distribution, not draw for draw (``tests/test_league.py`` checks
+the tables and a deterministic task step for step).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit, prange
@@ -48,13 +49,13 @@ from amrls.ensemble import (
 from amrls.envs.protocol import Task, get_task, task_reset, task_step
 from amrls.exploration.rules import EPSILON_GREEDY, exploration_parameter
 from amrls.features.encoders import encode_learners
-from amrls.features.maps import compile_feature_maps
+from amrls.features.maps import FeatureMap, compile_feature_maps
 from amrls.runner.control import _run_one as _control_episodes
 from amrls.runner.control import task_feature_maps
 from amrls.runner.threads import numba_threads
 from amrls.utils.clock import thread_cpu_time
 from amrls.utils.jit import kernel
-from amrls.utils.rng import make_states, uniform
+from amrls.utils.rng import make_states
 from amrls.weights.online import WeightSpec, memory_size
 
 GREEDY_EVAL_STREAM = 0x6576616C  # "eval": the evaluation streams' family (greedy_stream)
@@ -123,102 +124,16 @@ class TabularMDP:
         env.close()
         return cls(env_id, cum, nxt, rew, done, n_out, np.cumsum(inner.initial_state_distrib), int(limit))
 
+    def task(self) -> Task:
+        """This model as a task of the task protocol (:mod:`amrls.envs.tabular`): its tables as parameters."""
+        from amrls.envs.tabular import tabular_task
 
-@kernel(inline="always")
-def _draw(cum, n, u):
-    """The first index ``k < n`` with ``u < cum[k]`` (the last one if rounding leaves ``u`` above them all)."""
-    for k in range(n - 1):
-        if u < cum[k]:
-            return k
-    return n - 1
+        return tabular_task(self.n_actions).make(cum=self.cum, nxt=self.nxt, rew=self.rew, done=self.done,
+                                                 n_out=self.n_out, start_cum=self.start_cum)
 
-
-@kernel
-def _tabular_run(mdp_cum, nxt, rew, done, n_out, start_cum, cap, budget, first_episode, ensemble, state, buffers,
-                 out_steps, out_return, out_terminated):
-    """Episodes of §3.2.2's learning procedure until ``budget`` steps are used (or ``out_steps`` is full);
-    returns the number of episodes."""
-    n_actions = mdp_cum.shape[1]
-    m = ensemble.int_params.shape[0]
-    explore_kind = int(ensemble.explore[0])
-    used = 0
-    for k in range(out_steps.shape[0]):
-        if used >= budget:
-            return k
-        episode = first_episode + k
-        begin_episode(ensemble, state, episode)
-        explore_param = exploration_parameter(ensemble.explore, episode)
-        s = _draw(start_cum, start_cum.shape[0], uniform(state.rng))
-        now = 0
-        for i in range(m):
-            buffers.features[now, i, 0] = s
-        a = select_action(ensemble, state, buffers, now, explore_kind, explore_param, n_actions)
-        steps = 0
-        total = 0.0
-        terminated = False
-        while True:
-            j = _draw(mdp_cum[s, a], n_out[s, a], uniform(state.rng))
-            reward = rew[s, a, j]
-            terminated = done[s, a, j]
-            s = nxt[s, a, j]
-            steps += 1
-            total += reward
-            for i in range(m):
-                buffers.features[1 - now, i, 0] = s
-            a = ensemble_step(ensemble, state, buffers, now, a, reward, terminated, explore_kind, explore_param,
-                              n_actions)
-            now = 1 - now
-            if terminated or steps >= cap:
-                break
-        end_episode(ensemble, state, total)
-        out_steps[k] = steps
-        out_return[k] = total
-        out_terminated[k] = terminated
-        used += steps
-    return out_steps.shape[0]
-
-
-@kernel
-def _tabular_greedy(mdp_cum, nxt, rew, done, n_out, start_cum, cap, episodes, ensemble, state, buffers):
-    """Mean return of ``episodes`` exploration-free episodes without learning (``state.rng``: the evaluation's)."""
-    n_actions = mdp_cum.shape[1]
-    m = ensemble.int_params.shape[0]
-    total = 0.0
-    for _ in range(episodes):
-        s = _draw(start_cum, start_cum.shape[0], uniform(state.rng))
-        for steps in range(cap):
-            for i in range(m):
-                buffers.features[0, i, 0] = s
-            a = select_action(ensemble, state, buffers, 0, EPSILON_GREEDY, 0.0, n_actions)
-            j = _draw(mdp_cum[s, a], n_out[s, a], uniform(state.rng))
-            total += rew[s, a, j]
-            if done[s, a, j]:
-                break
-            s = nxt[s, a, j]
-    return total / episodes
-
-
-@njit(cache=True, parallel=True)
-def _tabular_batch(cum, nxt, rew, done, n_out, start_cum, cap, budget, first_episode, ensemble, state, out_steps,
-                   out_return, out_terminated, out_episodes, out_cpu):
-    m = ensemble.int_params.shape[0]
-    for r in prange(state.W.shape[0]):
-        t0 = thread_cpu_time()
-        buffers = allocate_buffers(m, cum.shape[1], 1)
-        buffers.counts[:] = 1  # one active feature: the state
-        out_episodes[r] = _tabular_run(cum, nxt, rew, done, n_out, start_cum, cap, budget, first_episode, ensemble,
-                                       run_state(state, r), buffers, out_steps[r], out_return[r], out_terminated[r])
-        out_cpu[r] = thread_cpu_time() - t0
-
-
-@njit(cache=True, parallel=True)
-def _tabular_greedy_batch(cum, nxt, rew, done, n_out, start_cum, cap, episodes, ensemble, state, out):
-    m = ensemble.int_params.shape[0]
-    for r in prange(state.W.shape[0]):
-        buffers = allocate_buffers(m, cum.shape[1], 1)
-        buffers.counts[:] = 1
-        out[r] = _tabular_greedy(cum, nxt, rew, done, n_out, start_cum, cap, episodes, ensemble, run_state(state, r),
-                                 buffers)
+    def features(self) -> FeatureMap:
+        """The table over its states."""
+        return FeatureMap.tabular(self.n_states)
 
 
 # --------------------------------------------------------------------------- control tasks
@@ -358,12 +273,10 @@ def member_view(spec: EnsembleSpec, state: AgentState, k: int) -> tuple[Ensemble
 
 def greedy_tabular(spec: EnsembleSpec, mdp: TabularMDP, state: AgentState, *, episodes: int, seed: int,
                    stream: int, first_run: int = 0, jobs: int | None = None) -> np.ndarray:
-    """Each run's mean return of ``episodes`` exploration-free episodes of the trained ``state`` (module docstring)."""
-    out = np.zeros(state.W.shape[0])
-    with numba_threads(jobs):
-        _tabular_greedy_batch(mdp.cum, mdp.nxt, mdp.rew, mdp.done, mdp.n_out, mdp.start_cum, mdp.cap, episodes,
-                              spec.compile(), _eval_state(state, seed, stream, first_run), out)
-    return out
+    """Each run's mean return of ``episodes`` exploration-free episodes of the trained ``state`` (module docstring):
+    :func:`greedy_control` on the model's task (:meth:`TabularMDP.task`)."""
+    return greedy_control(spec, mdp.task(), mdp.features(), state, episodes=episodes, episode_cap=mdp.cap, seed=seed,
+                          stream=stream, first_run=first_run, jobs=jobs)[0]
 
 
 def run_tabular(spec: EnsembleSpec, mdp: TabularMDP, *, runs: int, budget: int, max_episodes: int,
@@ -374,20 +287,14 @@ def run_tabular(spec: EnsembleSpec, mdp: TabularMDP, *, runs: int, budget: int, 
     episodes), then score the greedy policy over ``greedy_episodes`` episodes (:func:`greedy_tabular`).
 
     ``state`` (of ``runs`` runs) goes on learning in place, its episodes numbered from ``first_episode``.
+    The model's task (:meth:`TabularMDP.task`) runs in the control loop (:func:`run_control_budget`), episodes cut
+    at the model's ``cap``; ``greedy_steps`` stays NaN, as the league's tabular tables have it.
     """
-    _check(runs, budget, max_episodes, first_run)
-    compiled = spec.compile()
-    if state is None:
-        state = allocate_state(compiled, runs, mdp.n_states, mdp.n_actions, seed, first_run, stream=stream)
-    out_steps, out_return, out_terminated, out_episodes, out_cpu = _episode_outputs(runs, max_episodes)
-    with numba_threads(jobs):
-        _tabular_batch(mdp.cum, mdp.nxt, mdp.rew, mdp.done, mdp.n_out, mdp.start_cum, mdp.cap, budget, first_episode,
-                       compiled, state, out_steps, out_return, out_terminated, out_episodes, out_cpu)
-    greedy = (greedy_tabular(spec, mdp, state, episodes=greedy_episodes, seed=seed, stream=stream or 0,
-                             first_run=first_run, jobs=jobs) if greedy_episodes else np.full(runs, np.nan))
-    return BudgetRecords(mdp.name, budget, out_steps, out_return, out_terminated, out_episodes, greedy,
-                         np.full(runs, np.nan), out_cpu, np.arange(first_run, first_run + runs),
-                         state if keep_state else None)
+    records = run_control_budget(spec, mdp.task(), mdp.features(), runs=runs, budget=budget,
+                                 max_episodes=max_episodes, episode_cap=mdp.cap, greedy_episodes=greedy_episodes,
+                                 seed=seed, stream=stream, first_run=first_run, jobs=jobs, state=state,
+                                 first_episode=first_episode, keep_state=keep_state)
+    return replace(records, task=mdp.name, greedy_steps=np.full(runs, np.nan))
 
 
 def _episode_outputs(runs: int, max_episodes: int):
