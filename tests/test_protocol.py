@@ -238,3 +238,16 @@ def test_gymnasiums_toy_text_tables_run_through_run_control():
     records = run_control(spec, task, mdp.features(), runs=2, max_episodes=400, episode_cap=mdp.cap, seed=0)
     # The reward is 1 for the goal, 0 for a hole; with ε → 0 every late episode walks to the goal.
     assert (records.returns[:, -20:] == 1.0).all() and records.returns[:, :20].mean() < 0.5
+
+
+def test_the_compiled_types_pickle_without_the_parameters_class():
+    """A loop's on-disk cache index holds the types of every task it was compiled for; reading it must not
+    import a task's module (a test file, a script), so the types pickle as names and numba types."""
+    import pickle
+
+    from numba import typeof
+
+    task = get_task("double_integrator").make()
+    data = pickle.dumps(typeof(task))
+    assert b"double_integrator_params" not in data and b"tests" not in data
+    assert pickle.loads(data) == typeof(task)

@@ -263,7 +263,9 @@ def limits(params):
 @kernel(inline="always")
 def elevator_table(params):
     """The 15 elevator angles of Eq. 5.8 (rad), read by name (``elevator_0`` … ``elevator_14``)."""
-    return (params.elevator_0, params.elevator_1, params.elevator_2, params.elevator_3, params.elevator_4, params.elevator_5, params.elevator_6, params.elevator_7, params.elevator_8, params.elevator_9, params.elevator_10, params.elevator_11, params.elevator_12, params.elevator_13, params.elevator_14)
+    return (params.elevator_0, params.elevator_1, params.elevator_2, params.elevator_3, params.elevator_4,
+            params.elevator_5, params.elevator_6, params.elevator_7, params.elevator_8, params.elevator_9,
+            params.elevator_10, params.elevator_11, params.elevator_12, params.elevator_13, params.elevator_14)
 
 
 @kernel

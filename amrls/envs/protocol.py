@@ -188,8 +188,8 @@ def params_class(task_name: str, names) -> type:
     """The parameters' class of a task: a ``namedtuple`` of ``names`` (one class per task and names).
 
     Its instances are what a task's functions receive as ``params`` (``params.gravity``); their numba type is
-    a :class:`ParamsType`. ``DEFAULT_PARAMS = params_class(NAME, PARAMETERS)(**PARAMETERS)`` in a task module
-    gives the defaults before the task is registered.
+    a :class:`ParamsType`. ``DEFAULT_PARAMS = default_parameters(NAME, PARAMETERS)`` in a task module gives
+    the defaults before the task is registered.
     """
     key = (task_name, tuple(names))
     cls = _PARAMS_CLASSES.get(key)
