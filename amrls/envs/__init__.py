@@ -117,7 +117,8 @@ def __getattr__(name: str):
 
 
 def register_envs() -> None:
-    """Register ``amrls/Maze-v0``, ``amrls/CartPole-v0``, ``amrls/MountainCar-v0`` and ``amrls/Pitch-v0`` (idempotent).
+    """Register ``amrls/Maze-v0``, ``amrls/CartPole-v0``, ``amrls/MountainCar-v0``, ``amrls/Pitch-v0`` and
+    ``amrls/Altitude-v0`` (idempotent); every registered task is also ``TaskEnv(NAME)``.
 
     The maze is chosen with ``gymnasium.make("amrls/Maze-v0", maze=...)``;
     maze episodes are truncated after 10 000 steps. Cart-pole episodes are

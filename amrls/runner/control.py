@@ -1,12 +1,15 @@
-"""The compiled loop for continuous-state control: any task of the task protocol (§5.3, §5.4, …).
+"""The compiled loop for any task of the task protocol (§5.3, §5.4, §5.5, a stochastic or tabular task, …).
 
 One loop serves every registered task (:mod:`amrls.envs.protocol`: the
-cart-pole, the mountain car, a user's own): the task travels in as a
+cart-pole, the mountain car, the flight tasks, the slippery grid, Gymnasium's
+toy-text tables, a user's own): the task travels in as a
 :class:`~amrls.envs.protocol.Task`, whose numba type selects the task's
-compiled functions at compile time, and each learner featurizes the
+compiled functions at compile time; the task draws its start and its
+transitions from the run's stream; and each learner featurizes the
 observation with its own feature map through
-:func:`amrls.features.encoders.encode` — so "aggregation based on
-featurization" (§3.4.9) is learners with different maps.
+:func:`amrls.features.encoders.encode` (a tabular map for a task whose
+observation is a cell number) — so "aggregation based on featurization"
+(§3.4.9) is learners with different maps.
 
 A run is a sequence of episodes. It stops early, successfully, when an
 episode lasts ``success_steps`` steps (cart-pole: the pole stays up for
