@@ -40,14 +40,11 @@ from amrls.ensemble import (
     EnsembleSpec,
     allocate_buffers,
     allocate_state,
-    begin_episode,
-    end_episode,
-    ensemble_step,
     run_state,
     select_action,
 )
 from amrls.envs.protocol import Task, get_task, task_reset, task_step
-from amrls.exploration.rules import EPSILON_GREEDY, exploration_parameter
+from amrls.exploration.rules import EPSILON_GREEDY
 from amrls.features.encoders import encode_learners
 from amrls.features.maps import FeatureMap, compile_feature_maps
 from amrls.runner.control import _run_one as _control_episodes
