@@ -509,7 +509,7 @@ def _python_function(fn):
     return getattr(fn, "py_func", fn)
 
 
-def structure_problems(module: pytypes.ModuleType) -> list[str]:
+def structure_problems(module: pytypes.ModuleType) -> list[str]:  # noqa: C901  (one check after another)
     """The protocol mistakes of ``module`` that need no call: missing names, bad values, wrong argument counts."""
     problems = [f"missing function {name}({', '.join(PROTOCOL_ARGUMENTS[name])})"
                 for name in PROTOCOL_FUNCTIONS if not hasattr(module, name)]
@@ -794,7 +794,7 @@ def _stream(seed: int) -> np.ndarray:
     return make_states(seed, 1)[0]
 
 
-def check_task(module: pytypes.ModuleType, *, steps: int = 300, seed: int = 0) -> list[str]:
+def check_task(module: pytypes.ModuleType, *, steps: int = 300, seed: int = 0) -> list[str]:  # noqa: C901  (one list of checks, read top to bottom)
     """Every protocol mistake of the task module ``module``, one line each (an empty list: none found).
 
     In the spirit of Stable-Baselines3's ``check_env``: first what needs no call
@@ -844,8 +844,9 @@ def check_task(module: pytypes.ModuleType, *, steps: int = 300, seed: int = 0) -
         rng, actions = _stream(stream_seed), np.random.default_rng(stream_seed)
         state, nxt, obs = np.zeros(state_size), np.zeros(state_size), np.zeros(obs_size)
         trace = []
-        for t in range(steps):
-            if t == 0 or done:
+        done = True  # the first step starts an episode
+        for _ in range(steps):
+            if done:
                 call = "initial(params, rng, state)"
                 if _call(module.initial, (params, rng, state), call, trace) or _finite(state, call, trace):
                     return trace
