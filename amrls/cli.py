@@ -612,7 +612,7 @@ def hybrid(env_id, learners, rule, exploration, generations, population, exempla
     spec, _ = _spec_from_options(None, learners or ("sarsa_lambda",), rule, None, exploration)
     info = get_task(env_id)
     task = info.make()
-    search_task = task.with_params(random_start=1.0) if "random_start" in info.parameter_names else task
+    search_task = info.random_start_task(task) if info.random_start is not None else task
     options = {}
     if error is not None:
         index, _, limit = error.partition(":")
