@@ -259,3 +259,17 @@ def test_children_are_evaluated_before_mutation_only_when_eq_4_7_reads_their_fit
         assert result.evaluations == 8 * 3 + 4 * per_generation * 3, (children, base)
     config = GARLConfig(population=8, children=2, generations=4, n_starts=3, max_steps=200, mutation_base=1.0)
     assert garl(landscape, "lcbp", config, seed=2).evaluations > 8 * 3 + 4 * 8 * 3  # some mutated, evaluated again
+
+
+def test_fixed_start_states_are_every_evaluations_starts():
+    starts = np.zeros((2, 6))
+    starts[:, 4] = (100.0, -50.0)
+    land = TaskLandscape("altitude", starts=starts)
+    result = garl(land, "ebp", GARLConfig(population=4, children=1, generations=1, n_exemplars=5, n_starts=2,
+                                          max_steps=50))
+    np.testing.assert_array_equal(result.starts, starts)
+    with pytest.raises(ValueError, match="set n_starts to 2"):
+        garl(land, "ebp", GARLConfig(population=4, children=1, generations=1, n_exemplars=5, n_starts=3,
+                                     max_steps=50))
+    with pytest.raises(ValueError, match="6 numbers each"):
+        TaskLandscape("altitude", starts=np.zeros((2, 5)))

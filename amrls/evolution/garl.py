@@ -144,15 +144,23 @@ class TaskLandscape:
     (:mod:`amrls.evolution.evaluate`), default Eq. (4.10) for a balancing task;
     ``step_value`` what an episode's return sums (default the task's reward;
     :func:`~amrls.evolution.evaluate.error_reward` with ``return_fitness`` is Eq. 4.1).
+    ``starts``: fixed start states ``(n, state size)``, used by every evaluation instead of drawn ones (then
+    ``GARLConfig.n_starts`` must be ``n``).
     """
 
     def __init__(self, task: str | Task, *, start_ranges=None, exemplar_ranges=None, fitness=None, fit_params=None,
-                 step_value=None, jobs: int | None = None):
+                 step_value=None, jobs: int | None = None, starts=None):
         self.task = task if isinstance(task, Task) else get_task(task).make()
         info = self.task.info
         self.name = info.name
         self.obs_size, self.state_size, self.n_actions = info.obs_size, info.state_size, info.n_actions
         self.start_ranges = None if start_ranges is None else _ranges(start_ranges, info.state_size, "start_ranges")
+        if starts is not None:
+            starts = np.array(starts, dtype=np.float64, ndmin=2)
+            if starts.shape[1:] != (info.state_size,) or not np.isfinite(starts).all():
+                raise ValueError(f"starts must be finite start states of {info.state_size} numbers each "
+                                 f"(the task's state), got shape {starts.shape}")
+        self.starts = starts
         if exemplar_ranges is None:
             low, high = info.observation_bounds(self.task)
             low = np.where(np.isfinite(low), low, -DEFAULT_RANGE)
@@ -173,7 +181,13 @@ class TaskLandscape:
         return 1.0 / (high - low)
 
     def draw_starts(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """``n`` start states: uniform in ``start_ranges``, else the task's ``initial`` of ``rng``'s uniforms."""
+        """``n`` start states: the fixed ``starts``, else uniform in ``start_ranges``, else the task's ``initial``
+        of ``rng``'s uniforms."""
+        if self.starts is not None:
+            if n != len(self.starts):
+                raise ValueError(f"the landscape has {len(self.starts)} fixed start states; set n_starts to "
+                                 f"{len(self.starts)}, not {n}")
+            return self.starts.copy()
         if self.start_ranges is not None:
             low, high = self.start_ranges
             return low + (high - low) * rng.random((n, self.state_size))

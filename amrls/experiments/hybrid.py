@@ -4,15 +4,21 @@ AMRLS of three HGATDRL learners (Fig. 5.20) and the same controller on the chang
 The task is :mod:`amrls.envs.altitude` (Eq. 5.7, Euler at τ = 0.02 s, the 15
 elevator angles of Eq. 5.8, the limits with q and θ in deg(/s), the reward of
 the listing after Eq. 5.9; an episode starts 100 ft above the assigned
-altitude). Every run of study ``altitude-hgatdrl`` is one HGATDRL pipeline
+altitude). The learners fly one of two plants (:data:`PLANTS`, :func:`plant_params`): Eq. 5.7 itself
+("bare"), or Eq. 5.7 with the pitch damper of the text's autopilot closed around it, A − B·k_in
+("damped"; the learner's elevator angle is added to the damper's; this A is §5.5.2's changed A to its
+printed digits). Every run of study ``altitude-hgatdrl`` is one HGATDRL pipeline
 (:mod:`amrls.evolution.hybrid`):
 
 1. **GARL** (§4.1, §4.2.2): EBP policies of :data:`N_EXEMPLARS` exemplars drawn in
    the limits, population :data:`POPULATION`, :data:`CHILDREN` children a family,
-   :data:`GENERATIONS` generations; fitness Eq. (4.1), ``Σ REWARD·(1 − |h/h_limit|)``
+   :data:`GENERATIONS` generations on the bare plant, :data:`DAMPED_GENERATIONS` on the
+   damped one; fitness Eq. (4.1), ``Σ REWARD·(1 − |h/h_limit|)``
    with REWARD = 1 and h_limit = 300 ft over an episode of up to
-   :data:`GARL_STEPS` steps, the mean over :data:`GARL_STARTS` start altitudes
-   uniform in ±100 ft (the random start of §4.1.5's evaluation), drawn once per run.
+   :data:`GARL_STEPS` steps, the mean over the start altitudes :data:`START_ALTITUDES`
+   (+100 ft, the flights' start, among them; ``None``: :data:`GARL_STARTS` uniform in
+   ±100 ft, drawn once per run). These settings were chosen at seed 1 by the rule
+   docs/hybrid.md writes down, and reported at seed 0.
 2. **Cloning** (§4.3): the best policy's exemplars and its rollouts from those
    starts into a table over Table 5.16's 15,552 sections
    (:func:`amrls.evolution.cloning.clone_policy`, value 1 for the cloned action);
@@ -33,7 +39,8 @@ After training, each run's controllers fly :data:`FLIGHT_SECONDS` s from +100 ft
 (:func:`amrls.envs.altitude_lqr.rollout`, as the altitude section flies its
 learners and its classical controllers): the GARL policy (Fig. 4.8), the cloned
 table's greedy policy before any TD update, each condition's greedy policy after
-it (ε = 0), on the nominal model and, for Fig. 5.22, on the changed A of §5.5.2.
+it (ε = 0), on the nominal model and, for Fig. 5.22, on the changed A of §5.5.2 (on the damped plant:
+with the pitch damper closed around the changed A, as the text's autopilot flies it there).
 A flight goes on past a broken rule; it "holds" when it breaks none (limits,
 |h| < 10 ft from 40 s). The step-response table is the altitude section's
 (:func:`amrls.experiments.altitude.step_rows`: overshoot, rise, 2 % settling,
@@ -47,6 +54,7 @@ replacing traces, ε-greedy with ε = 0.05·0.95^episode, accumulative weights.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from functools import partial
 from pathlib import Path
@@ -72,13 +80,26 @@ from amrls.weights import WeightSpec
 
 STUDY = "altitude-hgatdrl"
 RUNS = 10
-POPULATION = 20
+POPULATION = 40
 CHILDREN = 2
-GENERATIONS = 30
+GENERATIONS = 100
+"""GARL's generations on the bare plant."""
+DAMPED_GENERATIONS = 30
+"""GARL's generations on the damped plant (as many as hold there in 10 of 10 at seed 1: docs/hybrid.md)."""
 N_EXEMPLARS = 100
+START_ALTITUDES = (100.0, -100.0, 50.0, -50.0)
+"""GARL's start altitudes, ft (the flights' +100 ft among them); ``None``: :data:`GARL_STARTS` uniform in ±100 ft
+drawn once a run (the reading before)."""
 GARL_STARTS = 4
 GARL_STEPS = 3000
 """60 s: the 40-s deadline and 20 s of holding."""
+READINGS = ("prototypes",)
+"""The readings of §4.3 the study clones into: ``"features"`` (Table 5.16's sections) and/or ``"prototypes"``
+(prototype cells). Prototype cells only by default: chosen at seed 1 (docs/hybrid.md), and the sections' eight
+conditions would take the four figure ids past 10 minutes."""
+PLANTS = {"bare": "", "damped": ", damped plant"}
+"""The plants the learners fly and their conditions' label suffix: Eq. 5.7 itself, and Eq. 5.7 with the text's
+autopilot's pitch damper closed, A − B·k_in (:func:`plant_params`)."""
 REWARD = 1.0
 """Eq. (4.1)'s REWARD."""
 EPISODES = 50
@@ -99,17 +120,48 @@ H = 4
 """Index of h in the observation and the state."""
 
 
-def garl_config() -> GARLConfig:
-    return GARLConfig(population=POPULATION, children=CHILDREN, generations=GENERATIONS, n_exemplars=N_EXEMPLARS,
-                      n_starts=GARL_STARTS, max_steps=GARL_STEPS)
+def plant_params(plant: str = "bare", params=NOMINAL) -> np.ndarray:
+    """The parameter array of ``params``'s model as the learners fly it: itself (``"bare"``), or (``"damped"``)
+    with the text's autopilot's pitch damper δe = −k_in·x closed around it, A − B·k_in with k_in = [0, 0, −1.8,
+    −6, 0] (:data:`amrls.envs.altitude_lqr.K_INNER`): the learner's elevator angle is added to the damper's.
+    On Eq. 5.7 the damped A is §5.5.2's changed A to its printed digits (761.14 for 761, −4.412 for −4.41)."""
+    if plant not in PLANTS:
+        raise ValueError(f"unknown plant {plant!r}; choose one of {', '.join(PLANTS)}")
+    if plant == "bare":
+        return params
+    A, B = altitude.system_matrices(params)
+    damped = A - B @ lqr.K_INNER[None, :]
+    info = get_task(altitude.NAME)
+    return info.make(dict(zip(info.parameter_names, params)),
+                     **{f"a{i + 1}{j + 1}": float(damped[i, j]) for i in range(altitude.N_STATE)
+                        for j in range(altitude.N_STATE)}).params
 
 
-def landscape(jobs: int | None = None) -> TaskLandscape:
-    """GARL's landscape: start altitudes uniform in ±100 ft, exemplars in the limits, fitness Eq. (4.1)."""
-    task = get_task(altitude.NAME).make(dict(zip(get_task(altitude.NAME).parameter_names, NOMINAL)),
+def garl_starts() -> np.ndarray | None:
+    """GARL's fixed start states (every state 0 but h, :data:`START_ALTITUDES`), or None for drawn ones."""
+    if START_ALTITUDES is None:
+        return None
+    starts = np.zeros((len(START_ALTITUDES), altitude.STATE_SIZE))
+    starts[:, H] = START_ALTITUDES
+    return starts
+
+
+def garl_config(plant: str = "bare") -> GARLConfig:
+    generations = GENERATIONS if plant == "bare" else DAMPED_GENERATIONS
+    return GARLConfig(population=POPULATION, children=CHILDREN, generations=generations, n_exemplars=N_EXEMPLARS,
+                      n_starts=GARL_STARTS if START_ALTITUDES is None else len(START_ALTITUDES),
+                      max_steps=GARL_STEPS)
+
+
+def landscape(jobs: int | None = None, plant: str = "bare") -> TaskLandscape:
+    """GARL's landscape on ``plant``: the start altitudes :data:`START_ALTITUDES` (or drawn uniform in ±100 ft),
+    exemplars in the limits, fitness Eq. (4.1)."""
+    params = plant_params(plant)
+    task = get_task(altitude.NAME).make(dict(zip(get_task(altitude.NAME).parameter_names, params)),
                                         random_start=1.0)
     return TaskLandscape(task, exemplar_ranges=(-LIMITS, LIMITS), fitness=return_fitness,
-                         fit_params=np.array([REWARD, LIMITS[H], float(H)]), step_value=error_reward, jobs=jobs)
+                         fit_params=np.array([REWARD, LIMITS[H], float(H)]), step_value=error_reward, jobs=jobs,
+                         starts=garl_starts())
 
 
 def _task(params):
@@ -137,11 +189,18 @@ SINGLE_P, AMRLS_P = SINGLE + PROTOTYPE_CELLS, AMRLS + PROTOTYPE_CELLS
 
 
 def study_conditions() -> dict:
-    """Every condition of the study: each of :func:`conditions` cloned into the sections, then each cloned into
-    prototype cells (on its sections twin's stream, so the two readings share GARL policies and random streams)."""
-    out = {label: partial(run_hybrid, spec) for label, spec in conditions().items()}
-    out.update({label + PROTOTYPE_CELLS: partial(run_hybrid, spec, clone_into="prototypes", stream_of=label)
-                for label, spec in conditions().items()})
+    """Every condition of the study, on each plant (:data:`PLANTS`, its label suffix last), in each reading of
+    :data:`READINGS`: each of :func:`conditions` cloned into the sections, then each cloned into prototype cells
+    (on its sections twin's stream, so the two readings share GARL policies and random streams)."""
+    out = {}
+    for plant, suffix in PLANTS.items():
+        if "features" in READINGS:
+            out.update({label + suffix: partial(run_hybrid, spec, plant=plant)
+                        for label, spec in conditions().items()})
+        if "prototypes" in READINGS:
+            out.update({label + PROTOTYPE_CELLS + suffix: partial(run_hybrid, spec, clone_into="prototypes",
+                                                                  stream_of=label + suffix, plant=plant)
+                        for label, spec in conditions().items()})
     return out
 
 # --------------------------------------------------------------------------- flights
@@ -150,11 +209,11 @@ _SEARCHES: dict = {}
 """GARL results of this process by (seed, run, settings): the conditions of a study share run r's search."""
 
 
-def _search(seed: int, run: int, jobs):
-    key = (seed, run, garl_config(), NOMINAL.tobytes())
-    if key not in _SEARCHES:
-        _SEARCHES[key] = evolve(landscape(jobs), garl_config(), seed=seed, stream=condition_stream(STUDY, "GARL"),
-                                run=run)
+def _search(seed: int, run: int, jobs, plant: str = "bare"):
+    key = (seed, run, garl_config(plant), START_ALTITUDES, plant_params(plant).tobytes())
+    if key not in _SEARCHES:  # run r searches from the same initial population on either plant (one GARL stream)
+        _SEARCHES[key] = evolve(landscape(jobs, plant), garl_config(plant), seed=seed,
+                                stream=condition_stream(STUDY, "GARL"), run=run)
     return _SEARCHES[key]
 
 
@@ -163,6 +222,17 @@ def fly(params, policy, seconds: float | None = None) -> lqr.Rollout:
     the altitude section's flights: past a failure, which ``failed_at`` dates)."""
     return lqr.rollout(params, lambda obs: altitude.elevator(params, int(policy(obs))),
                        FLIGHT_SECONDS if seconds is None else seconds)
+
+
+_GARL_FLIGHTS: dict = {}
+"""GARL flights of this process by (genome, scale, plant, seconds): the conditions on one plant share them."""
+
+
+def _garl_flight(params, genome, scale) -> lqr.Rollout:
+    key = (genome.tobytes(), scale.tobytes(), np.asarray(params).tobytes(), FLIGHT_SECONDS)
+    if key not in _GARL_FLIGHTS:
+        _GARL_FLIGHTS[key] = fly(params, garl_controller(genome, scale))
+    return _GARL_FLIGHTS[key]
 
 
 def garl_controller(genome, scale):
@@ -204,26 +274,30 @@ class AltitudeHybridRecords(HybridRecords):
 
 
 def run_hybrid(spec: EnsembleSpec, *, runs: int, seed: int, stream: int, first_run: int, jobs: int | None,
-               clone_into: str = "features", stream_of: str | None = None) -> AltitudeHybridRecords:
-    """A batch of HGATDRL runs (module docstring) cloned into the sections (``clone_into="features"``) or into
-    prototype cells (``"prototypes"``), then every run's flights; ``stream_of``: learn on that condition's
-    stream instead of the given one."""
-    land = landscape(jobs)
+               clone_into: str = "features", stream_of: str | None = None, plant: str = "bare"
+               ) -> AltitudeHybridRecords:
+    """A batch of HGATDRL runs (module docstring) on ``plant`` (:func:`plant_params`) cloned into the sections
+    (``clone_into="features"``) or into prototype cells (``"prototypes"``), then every run's flights;
+    ``stream_of``: learn on that condition's stream instead of the given one. On the damped plant the flight on
+    the changed A closes the pitch damper around the changed A, as the text's autopilot does there."""
+    land = landscape(jobs, plant)
+    nominal_params, changed_params = plant_params(plant), plant_params(plant, CHANGED)
     prototypes = clone_into == "prototypes"
     stream = stream if stream_of is None else condition_stream(STUDY, stream_of)
-    rec = hgatdrl(spec, land, None if prototypes else FEATURES, garl_config=garl_config(), runs=runs,
-                  max_episodes=EPISODES, episode_cap=SUCCESS_STEPS, success_steps=0, task=_task(NOMINAL), seed=seed,
-                  stream=stream, first_run=first_run, evolved=lambda r: _search(seed, r, jobs),
+    rec = hgatdrl(spec, land, None if prototypes else FEATURES, garl_config=garl_config(plant), runs=runs,
+                  max_episodes=EPISODES, episode_cap=SUCCESS_STEPS, success_steps=0, task=_task(nominal_params),
+                  seed=seed, stream=stream, first_run=first_run, evolved=lambda r: _search(seed, r, jobs, plant),
                   clone_value=CLONE_VALUE, jobs=jobs, keep_state=True, clone_into=clone_into,
                   max_records=MAX_RECORDS)
     scale = land.scale
     maps = [c.feature_map if prototypes else FEATURES for c in rec.cloned_tables]
-    garl = [fly(NOMINAL, garl_controller(rec.garl_genomes[k], scale)) for k in range(runs)]
-    cloned = [fly(NOMINAL, greedy_controller(spec, initial_state(spec, c.W, runs=1, n_actions=altitude.N_ACTIONS),
-                                             0, fmap))  # flown before any TD update
+    garl = [_garl_flight(nominal_params, rec.garl_genomes[k], scale) for k in range(runs)]
+    cloned = [fly(nominal_params, greedy_controller(spec, initial_state(spec, c.W, runs=1,
+                                                                        n_actions=altitude.N_ACTIONS),
+                                                    0, fmap))  # flown before any TD update
               for c, fmap in zip(rec.cloned_tables, maps)]
-    nominal = [fly(NOMINAL, greedy_controller(spec, rec.state, k, maps[k])) for k in range(runs)]
-    changed = [fly(CHANGED, greedy_controller(spec, rec.state, k, maps[k])) for k in range(runs)]
+    nominal = [fly(nominal_params, greedy_controller(spec, rec.state, k, maps[k])) for k in range(runs)]
+    changed = [fly(changed_params, greedy_controller(spec, rec.state, k, maps[k])) for k in range(runs)]
     base = {f.name: getattr(rec, f.name) for f in fields(HybridRecords)}
     base["state"] = base["cloned_tables"] = None
 
@@ -259,27 +333,76 @@ CLONED_P_ROW = CLONED_ROW + PROTOTYPE_CELLS
 CLASSICAL = (AUTOPILOT + UNSATURATED, TEXT_CLASSICAL, LQR_OURS + ROUNDED, LQI_OURS + ROUNDED)
 """The altitude section's classical controllers set beside the learned ones (:func:`classical_flights`): the text's
 autopilot, then our own designs."""
+BETTER_OVERSHOOT, BETTER_SETTLING = 1.0, 1.0
+"""How much lower an overshoot (percentage points) or shorter a 2 % settling time (s) improves on a flight."""
 
 
-def _garl_records(exp_id: str, rec: AltitudeHybridRecords, cloned: bool = False, prototypes=None) -> list[Record]:
-    """GARL's flights (and the cloned table's of ``rec``, and of the prototype-cell records ``prototypes``)."""
-    out = step_rows(exp_id, GARL_ROW, rec.rollouts("garl"))
-    if cloned:
-        out += step_rows(exp_id, CLONED_ROW, rec.rollouts("cloned"))
-    if prototypes is not None:
-        out += step_rows(exp_id, CLONED_P_ROW, prototypes.rollouts("cloned"))
+def _metrics(flight: lqr.Rollout, params):
+    return lqr.rollout_metrics(flight, params) if math.isnan(flight.failed_at) else None
+
+
+def improves(learned: lqr.Rollout, start: lqr.Rollout, params=NOMINAL) -> bool:
+    """Whether ``learned`` improves on ``start`` (its run's GARL flight): it holds, and ``start`` does not, or its
+    overshoot is :data:`BETTER_OVERSHOOT` points lower, or its 2 % settling time to the target (never: ∞)
+    :data:`BETTER_SETTLING` s shorter."""
+    new = _metrics(learned, params)
+    if new is None:
+        return False
+    old = _metrics(start, params)
+    if old is None:
+        return True
+
+    def settling(m):
+        return m.settling_time if math.isfinite(m.settling_time) else math.inf
+
+    return (new.overshoot <= old.overshoot - BETTER_OVERSHOOT
+            or settling(new) <= settling(old) - BETTER_SETTLING)
+
+
+def median_error(flights: list[lqr.Rollout], params=NOMINAL) -> float:
+    """The median steady-state error (% of the step) of ``flights``, a flight that does not hold counting ∞
+    (so NaN, "none", when half or more do not hold)."""
+    errors = [m.steady_state_error if m is not None else math.inf for m in (_metrics(f, params) for f in flights)]
+    value = float(np.median(errors)) if errors else math.nan
+    return value if math.isfinite(value) else math.nan
+
+
+def _garl_records(exp_id: str, study: dict, suffix: str, params, cloned: bool = False) -> list[Record]:
+    """GARL's flights on the plant of ``suffix`` (and the cloned tables' of each reading in ``study``)."""
+    sections, prototypes = study.get(SINGLE + suffix), study.get(SINGLE_P + suffix)
+    out = step_rows(exp_id, GARL_ROW + suffix, (sections or prototypes).rollouts("garl"), params)
+    if cloned and sections is not None:
+        out += step_rows(exp_id, CLONED_ROW + suffix, sections.rollouts("cloned"), params)
+    if cloned and prototypes is not None:
+        out += step_rows(exp_id, CLONED_P_ROW + suffix, prototypes.rollouts("cloned"), params)
     return out
+
+
+def _suffix(label: str) -> tuple[str, str]:
+    """A condition label's plant and that plant's label suffix."""
+    return next(((plant, suffix) for plant, suffix in PLANTS.items() if suffix and label.endswith(suffix)),
+                ("bare", ""))
 
 
 def _learned_records(exp_id: str, study: dict, labels, changed: bool = False) -> list[Record]:
     out = []
     for label in labels:
         rec = study[label]
+        plant, _ = _suffix(label)
         out += _learning_records(exp_id, label, rec)
         if changed:
-            out += step_rows(exp_id, label + ", changed A", rec.rollouts("changed"), CHANGED)
-        else:
-            out += step_rows(exp_id, label, rec.rollouts())
+            out += step_rows(exp_id, label + ", changed A", rec.rollouts("changed"), plant_params(plant, CHANGED))
+            continue
+        params = plant_params(plant)
+        out += step_rows(exp_id, label, rec.rollouts(), params)
+        garl = rec.rollouts("garl")
+        better = [float(improves(f, g, params)) for f, g in zip(rec.rollouts(), garl)]
+        out.append(Record(exp_id, label, "improves", "share of runs whose flight improves on the run's own GARL "
+                          f"flight (holds, and GARL's does not, or overshoot ≥ {BETTER_OVERSHOOT:g} point lower, "
+                          f"or 2 % settling ≥ {BETTER_SETTLING:g} s sooner)", *mean_std(better), len(better)))
+        out.append(Record(exp_id, label, "median error", "median steady-state error, % of the step, of all the "
+                          "flights (a flight that does not hold counts ∞; NaN: half or more do not hold)",
+                          median_error(rec.rollouts(), params), math.nan, len(better)))
     return out
 
 
@@ -290,14 +413,22 @@ def _classical_records(exp_id: str, params=None) -> list[Record]:
     return [r for name in CLASSICAL for r in step_rows(exp_id, name + suffix, [flights[name]], params)]
 
 
+def _plants(study: dict):
+    """The plants of ``study`` and their label suffix, in :data:`PLANTS`' order."""
+    return [(plant, suffix) for plant, suffix in PLANTS.items()
+            if SINGLE + suffix in study or SINGLE_P + suffix in study]
+
+
 def _summary(kind: str):
     def summarize(results, exp):
         study = results[STUDY]
-        if kind == "4.8":
-            rows = _garl_records(exp.id, study[SINGLE])
-        elif kind == "4.10":
-            rows = (_garl_records(exp.id, study[SINGLE], cloned=True, prototypes=study.get(SINGLE_P))
-                    + _learned_records(exp.id, study, [label for label in (SINGLE, SINGLE_P) if label in study]))
+        rows = []
+        if kind in ("4.8", "4.10"):
+            for plant, suffix in _plants(study):
+                rows += _garl_records(exp.id, study, suffix, plant_params(plant), cloned=kind == "4.10")
+                if kind == "4.10":
+                    rows += _learned_records(exp.id, study, [label for label in (SINGLE + suffix, SINGLE_P + suffix)
+                                                             if label in study])
         elif kind == "5.20":
             rows = _learned_records(exp.id, study, list(study))
         else:
@@ -316,20 +447,23 @@ def _figures(kind: str):
         write_step_table(out_dir / "step-response.md", records, None, "goal")
         params = CHANGED if kind == "5.22" else NOMINAL
         reference = classical_flights(params)[TEXT_CLASSICAL]
+        plants = [suffix for _, suffix in _plants(study)]
         if kind == "4.8":
-            cols = {GARL_ROW: study[SINGLE].rollouts("garl")}
+            cols = {GARL_ROW + s: (study.get(SINGLE + s) or study[SINGLE_P + s]).rollouts("garl") for s in plants}
             title = "Fig. 4.8: the altitude system under the EBP-based GARL controller (from h = +100 ft)"
         elif kind == "4.10":
-            cols = {GARL_ROW: study[SINGLE].rollouts("garl"), CLONED_ROW: study[SINGLE].rollouts("cloned"),
-                    SINGLE: study[SINGLE].rollouts()}
-            if SINGLE_P in study:
-                cols.update({CLONED_P_ROW: study[SINGLE_P].rollouts("cloned"), SINGLE_P: study[SINGLE_P].rollouts()})
+            cols = {}
+            for s in plants:
+                cols[GARL_ROW + s] = (study.get(SINGLE + s) or study[SINGLE_P + s]).rollouts("garl")
+                cols.update({label: study[label].rollouts() for label in (SINGLE + s, SINGLE_P + s) if label in study})
             title = "Fig. 4.10: the altitude system under HGATDRL (GARL → cloning → SARSA(λ)), beside its GARL policy"
         elif kind == "5.20":
-            cols = {label: rec.rollouts() for label, rec in study.items()}
-            title = "Fig. 5.20: AMRLS of three HGATDRL SARSA(λ) learners (λ = 0.8, 0.5, 0.3), and each alone"
+            cols = {label: study[label].rollouts() for s in plants for label in (AMRLS + s, AMRLS_P + s)
+                    if label in study}
+            title = "Fig. 5.20: AMRLS of three HGATDRL SARSA(λ) learners (λ = 0.8, 0.5, 0.3)"
         else:
-            cols = {f"{label}, {which} A": study[label].rollouts(key) for label in (AMRLS, AMRLS_P) if label in study
+            cols = {f"{label}, {which} A": study[label].rollouts(key) for s in plants
+                    for label in (AMRLS + s, AMRLS_P + s) if label in study
                     for which, key in (("nominal", ""), ("changed", "changed"))}
             title = "Fig. 5.22: the AMRLS-of-HGATDRL controller on the changed A matrix of §5.5.2"
         return [altitude_panels(out_dir / f"figure-{kind}.png", cols, title, reference, TEXT_CLASSICAL)]
@@ -339,8 +473,13 @@ def _figures(kind: str):
 SETTINGS_NOTE = (
     f"Task: §5.5.2 (amrls/envs/altitude.py), from h = +100 ft; reward: the listing after Eq. 5.9. GARL: EBP, "
     f"N_g = {N_EXEMPLARS} exemplars in the limits, N_c = {POPULATION}, {CHILDREN} children a family, "
-    f"{GENERATIONS} generations, fitness Eq. (4.1) with REWARD = {REWARD:g} and h_limit = 300 ft over up to "
-    f"{GARL_STEPS} steps, mean of {GARL_STARTS} start altitudes uniform in ±100 ft. Cloning (§4.3): the frozen "
+    f"{GENERATIONS} generations on the bare plant (Eq. 5.7), {DAMPED_GENERATIONS} on the damped plant (Eq. 5.7 "
+    "with the text's autopilot's pitch damper closed, A − B·k_in, k_in = [0, 0, −1.8, −6, 0]; conditions "
+    f"labelled ', damped plant'), fitness Eq. (4.1) with REWARD = {REWARD:g} and h_limit = 300 ft over up to "
+    f"{GARL_STEPS} steps, mean of "
+    + (f"{GARL_STARTS} start altitudes uniform in ±100 ft" if START_ALTITUDES is None else
+       f"the start altitudes {', '.join(f'{h:+g}' for h in START_ALTITUDES)} ft")
+    + " (chosen at seed 1, docs/hybrid.md). Cloning (§4.3): the frozen "
     "policy's exemplars and its rollouts from those starts into Table 5.16's 15,552 sections, value 1 for the "
     "cloned action (share of the cell's pairs); or ('prototype cells') into cells that are the exemplars and "
     f"{MAX_RECORDS} recorded states spread along the rollouts plus the recorded states where the table's action "
