@@ -115,5 +115,7 @@ def test_improves_and_median_error_judge_whole_flights():
     assert hy.improves(fast, slow) and not hy.improves(slow, fast) and not hy.improves(slow, slow)
     assert hy.improves(slow, broken) and not hy.improves(broken, slow)  # a held flight beats one that breaks
     assert hy.improves(fast, over)  # less overshoot
+    never = _flight(100 * np.exp(-t / 10) + 5)  # 5 ft short: never within 2 % of the target
+    assert not hy.improves(never, never) and hy.improves(fast, never) and not hy.improves(never, fast)
     assert hy.median_error([fast, broken, broken]) != hy.median_error([fast, broken, broken])  # NaN: most break
     assert hy.median_error([fast, fast, broken]) == pytest.approx(0.0, abs=0.01)

@@ -93,10 +93,10 @@ drawn once a run (the reading before)."""
 GARL_STARTS = 4
 GARL_STEPS = 3000
 """60 s: the 40-s deadline and 20 s of holding."""
-READINGS = ("prototypes",)
+READINGS = ("features",)
 """The readings of §4.3 the study clones into: ``"features"`` (Table 5.16's sections) and/or ``"prototypes"``
-(prototype cells). Prototype cells only by default: chosen at seed 1 (docs/hybrid.md), and the sections' eight
-conditions would take the four figure ids past 10 minutes."""
+(prototype cells). The sections only by default: chosen at seed 1 (docs/hybrid.md), and both readings' sixteen
+conditions take the four figure ids past 10 minutes."""
 PLANTS = {"bare": "", "damped": ", damped plant"}
 """The plants the learners fly and their conditions' label suffix: Eq. 5.7 itself, and Eq. 5.7 with the text's
 autopilot's pitch damper closed, A − B·k_in (:func:`plant_params`)."""
@@ -352,11 +352,9 @@ def improves(learned: lqr.Rollout, start: lqr.Rollout, params=NOMINAL) -> bool:
     if old is None:
         return True
 
-    def settling(m):
-        return m.settling_time if math.isfinite(m.settling_time) else math.inf
-
-    return (new.overshoot <= old.overshoot - BETTER_OVERSHOOT
-            or settling(new) <= settling(old) - BETTER_SETTLING)
+    settles_sooner = math.isfinite(new.settling_time) and not (
+        math.isfinite(old.settling_time) and new.settling_time > old.settling_time - BETTER_SETTLING)
+    return new.overshoot <= old.overshoot - BETTER_OVERSHOOT or settles_sooner
 
 
 def median_error(flights: list[lqr.Rollout], params=NOMINAL) -> float:
@@ -491,36 +489,33 @@ SETTINGS_NOTE = (
 )
 
 MEASURED = (
-    "Measured (10 runs, seed 0; the dissertation prints curves, no numbers; a flight 'breaks a limit' when a state "
-    "leaves its limit within its 100 s). GARL (EBP, N_c = 20, 30 generations): Eq. (4.1) fitness 2,483 ± 385 (at "
-    "most ≈ 3,000); 1 of its 10 flights holds (overshoot 22.5 %, 2 % settling to the target 95 s, steady-state "
-    "error 2.0 %, ζ = 0.43); 6 more stay inside the limits but are not within 10 ft at 40 s, 3 break a limit (29–66 s). "
-    "Sections reading (137–325 of the 15,552 sections get a value): the cloned table flown before any TD update "
-    "holds in 0 of 10 flights and breaks a limit in 5; after 50 on-line SARSA(λ) episodes no flight holds, "
-    "λ = 0.8, 0.5, 0.3 and AMRLS break a limit in 8, 10, 10 and 9 of 10 flights; no on-line episode succeeds "
-    "(5,000 steps), episodes last 883, 836, 939 and 908 steps on average. Prototype-cell reading (the 100 "
-    "exemplars and 992–5,808 of the 8,245–12,000 recorded states, 1,092–5,908 cells): the cloned table before TD "
-    "holds in 1 of 10 (run 3; overshoot 19.9 %, settling 99.6 s, error 2.5 %) and breaks a limit in none; after "
-    "TD λ = 0.8, 0.5, 0.3 each hold in 1 of 10 (run 3 again; overshoot 19.9, 18.8, 18.4 %, settling within 2 % "
-    "of the target never, never, at 95.7 s, steady-state error 1.7, 5.4, 1.0 %) and break a limit in 5, 5, 4; AMRLS holds in none and breaks a "
-    "limit in 4; 6.4–7.4 % of on-line episodes succeed, episodes last 1,951–2,120 steps on average. Classical, "
-    "same measurement (overshoot and settling to the target): the text's autopilot (Franklin et al.) holds, "
-    "unsaturated with no overshoot, rise 16.2 s, settling 30.1 s, error 0.12 %; on the 15 angles overshoot 3.8 %, "
-    "never settled in 2 % (3.2 % short); our LQI on the 15 angles overshoot 11.1 %, settling 60.8 s, error 0.7 %; "
-    "our LQR on the 15 angles overshoot 4.9 %, never settled in 2 % (4.7 % short)."
+    "Measured (10 runs, seed 0, the settings chosen at seed 1 by docs/hybrid.md's rule; the dissertation prints "
+    "curves, no numbers). GARL (EBP, N_c = 40, from +100, −100, +50, −50 ft): on the damped plant (30 generations) "
+    "Eq. (4.1) fitness 2,776 ± 160 and 8 of 10 flights hold (overshoot 6.8 %, steady-state error 2.7 %, 3 settle "
+    "within 2 % of the target, at 86 s on average); on the bare plant (100 generations) 2,672 ± 289 and 7 of 10 "
+    "(overshoot 39.5 %, error 2.2 %); with the settings before (N_c = 20, 30 generations, 4 starts drawn in "
+    "±100 ft, bare plant) 1 of 10. Cloned into Table 5.16's sections, before any TD update: 1 of 10 holds on the "
+    "damped plant, 0 on the bare. After 50 on-line SARSA(λ) episodes, damped plant: λ = 0.8, 0.5, 0.3 and AMRLS "
+    "hold in 6, 5, 4 and 5 of 10 and improve on their own run's GARL flight (it holds and GARL's does not, or "
+    "overshoot ≥ 1 point lower, or 2 % settling ≥ 1 s sooner) in 5, 5, 3 and 4; λ = 0.8's holding flights "
+    "overshoot 7.2 %, settle in 60.7 s (5 of 6), error 1.2 %; AMRLS's 5.8 %, 60.8 s (4 of 5), 1.8 %; 38–46 % of "
+    "the on-line episodes succeed. Bare plant: no learned flight holds, no on-line episode succeeds. Classical, "
+    "same measurement: the text's autopilot (Franklin et al.) holds, unsaturated with no overshoot, rise 16.2 s, "
+    "settling 30.1 s, error 0.12 %; on the 15 angles overshoot 3.8 %, never settled in 2 % (3.2 % short); our LQI "
+    "on the 15 angles overshoot 11.1 %, settling 60.8 s, error 0.7 %; our LQR on the 15 angles overshoot 4.9 %, "
+    "never settled in 2 % (4.7 % short)."
 )
 WHY = (
-    " Not reproduced by either reading: 'HGATDRL converges faster and with less overshoot than the GARL "
-    "controller' (sections: 0 of 10 flights hold against GARL's 1; prototype cells: 1 of 10 holds, with less "
-    "overshoot than GARL's one holding flight, 19.9 % against 22.5 %, but it is another run's flight and never "
-    "settles within 2 % of the target, where GARL's does at 95 s) and 'AMRLS of HGATDRL lowers the steady-state error' (no AMRLS flight of either reading "
-    "holds, so there is no steady state to measure). Why the sections lose the policy: Table 5.16's sections are "
-    "coarse beside the exemplars, so a cell collects pairs of several actions (the majority is kept) and the "
-    "cells the policy never visited hold Q = 0 for every action, where greedy ties draw a random elevator angle. "
-    "The prototype cells keep it — the cloned table takes the recorded action at every recorded step, and with "
-    "the exemplars alone its flights are GARL's, bit for bit — and the on-line phase then keeps more flights "
-    "inside the limits, but 50 SARSA(λ) episodes from one start (+100 ft) do not turn GARL's flights that miss "
-    "the 10-ft band at 40 s into flights that hold."
+    " Not reproduced: GARL holds in 8 of 10, not 9 (10 of 10 at seed 1); HGATDRL improves on its GARL start in "
+    "5 of 10, not 7; and AMRLS's steady-state error is not smaller than its members' (its median over the 10 "
+    "flights, a flight that does not hold counting ∞, is none, as is λ = 0.5's and λ = 0.3's: half or more do not "
+    "hold; λ = 0.8's is 2.3 %). Where it loses (docs/hybrid.md): on the bare plant GARL is the first loss, and "
+    "the sections lose the rest (no cloned or learned flight holds); on the damped plant GARL holds, the cloning "
+    "into the sections loses the policy (8 → 1 flights that hold: along GARL's own flight the cloned table takes "
+    "GARL's angle at 73–100 % of the states, 89.7 % on average, every state in a cell the cloning reached — a "
+    "section collects pairs of several angles and keeps the most frequent — and those few other angles are enough "
+    "to break the flight) and TD wins half of it back. Cloned into prototype cells instead (the other reading, not chosen at seed 1) the policy survives "
+    "(8 → 8) but TD leaves it almost as it was (λ = 0.8 improves in 1 of 10)."
 )
 
 EXPERIMENTS = [
@@ -532,10 +527,9 @@ EXPERIMENTS = [
                (STUDY,), _summary("5.20"), _figures("5.20"), notes=SETTINGS_NOTE, comparison=MEASURED + WHY),
     Experiment("figure-5.22", "Altitude: the AMRLS-of-HGATDRL controller on the changed A", "§5.5.2, Figure 5.22",
                (STUDY,), _summary("5.22"), _figures("5.22"), notes=SETTINGS_NOTE,
-               comparison=MEASURED + " On the changed A no flight of any condition of either reading holds: the "
-               "more damped model (a33 = −4.41) keeps most of them inside the limits (0–2 of 10 break one) but none "
-               "within 10 ft at 40 s; the text's autopilot holds there (no overshoot, rise 37 s, 3.2 % short after "
-               "100 s unsaturated, 4.4 % on the 15 angles: its pitch damper is then there twice, the changed A "
-               "being A − B·k_in), our LQR (designed on the changed A) on the 15 angles too (error 2.0 %), our "
-               "LQI does not." + WHY),
+               comparison=MEASURED + " On the changed A (on the damped plant: the pitch damper closed around it, as "
+               "the text's autopilot flies it there): λ = 0.8, 0.5, 0.3 and AMRLS of the damped plant hold in 3, 3, 3 "
+               "and 4 of 10 (overshoot 2.4–4.0 %), of the bare plant in 1, 0, 0, 0; the text's autopilot holds (no "
+               "overshoot, 3.2 % short after 100 s unsaturated, 4.4 % on the 15 angles), our LQR (designed on the "
+               "changed A) on the 15 angles too (error 2.0 %), our LQI does not." + WHY),
 ]
