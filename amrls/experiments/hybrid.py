@@ -26,7 +26,8 @@ printed digits). Every run of study ``altitude-hgatdrl`` is one HGATDRL pipeline
    into a table whose states are the exemplars and recorded states themselves
    (:func:`amrls.evolution.cloning.clone_prototypes`: nearest-prototype cells, the
    EBP's distance scaling, :data:`MAX_RECORDS` records spread along the rollouts
-   plus those the condensing adds).
+   plus those the condensing adds). :data:`READINGS` says which the study runs
+   (the sections by default).
 3. **On-line TD** (§4.4): SARSA(λ) from the cloned table for :data:`EPISODES`
    episodes from the nominal start (+100 ft), each until failure or the task's
    success length (5,000 steps): alone at λ = 0.8, 0.5, 0.3, and AMRLS of the
