@@ -25,6 +25,13 @@ def test_registered_with_their_study():
     assert studies_for(IDS) == [hy.STUDY] and STUDY_SIZES[hy.STUDY] == 8  # 4 on each plant
     amrls = hy.conditions()[hy.AMRLS]
     assert [s.lam for s in amrls.learners] == [0.8, 0.5, 0.3] and amrls.rule == "wmv"
+    # the settings chosen at seed 1 (docs/hybrid.md): GARL's budget per plant and starts, the reading, on-line
+    assert (hy.garl_config("bare").population, hy.garl_config("bare").generations) == (40, 100)
+    assert hy.garl_config("damped").generations == 30 and hy.garl_config("damped").n_starts == 4
+    assert hy.START_ALTITUDES == (100.0, -100.0, 50.0, -50.0) and hy.READINGS == ("features",)
+    assert hy.EPISODES == 100 and (hy.EXPLORATION.start, hy.EXPLORATION.rate) == (0.1, 0.95)
+    np.testing.assert_array_equal(hy.garl_starts()[:, 4], hy.START_ALTITUDES)
+    assert not hy.garl_starts()[:, [0, 1, 2, 3, 5]].any()
 
 
 @pytest.fixture(scope="module")

@@ -50,7 +50,8 @@ classical controllers beside the learned ones: the text's autopilot (Franklin et
 15 angles, and our own LQR and LQI on the 15 angles.
 
 Settings the text leaves open, ours: α = 0.1 (one active feature), γ = 0.99,
-replacing traces, ε-greedy with ε = 0.05·0.95^episode, accumulative weights.
+replacing traces, ε-greedy with ε = 0.1·0.95^episode, 100 episodes, accumulative weights (ε and the
+episodes chosen at seed 1 among on-line variants, docs/hybrid.md; before: ε = 0.05·0.95^episode, 50).
 """
 
 from __future__ import annotations
@@ -103,13 +104,13 @@ PLANTS = {"bare": "", "damped": ", damped plant"}
 autopilot's pitch damper closed, A − B·k_in (:func:`plant_params`)."""
 REWARD = 1.0
 """Eq. (4.1)'s REWARD."""
-EPISODES = 50
+EPISODES = 100
 CLONE_VALUE = 1.0
 """What a cloned pair gives its action (§4.3's "initial value"; module docstring)."""
 ALPHA, GAMMA = 0.1, 0.99
 LAMBDAS = (0.8, 0.5, 0.3)
 TRACES = "replacing"
-EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.05, end=0.0, rate=0.95, schedule="exponential")
+EXPLORATION = ExplorationSpec("epsilon_greedy", start=0.1, end=0.0, rate=0.95, schedule="exponential")
 WEIGHTS = WeightSpec("accumulative")
 FLIGHT_SECONDS = 100.0
 NOMINAL = altitude.altitude_params("nominal")
@@ -484,7 +485,8 @@ SETTINGS_NOTE = (
     f"{MAX_RECORDS} recorded states spread along the rollouts plus the recorded states where the table's action "
     "would differ from the policy's (nearest prototype, the EBP's distance scaling), value 1 for each prototype's "
     f"action. On-line: SARSA(λ), α = {ALPHA}, γ = {GAMMA}, {TRACES} traces, "
-    f"ε = 0.05·0.95^episode, {EPISODES} episodes from +100 ft (each until failure or 5,000 steps); AMRLS: WMV of "
+    f"ε = {EXPLORATION.start:g}·{EXPLORATION.rate:g}^episode, {EPISODES} episodes from +100 ft (each until failure "
+    "or 5,000 steps); AMRLS: WMV of "
     "λ = 0.8, 0.5, 0.3, accumulative weights. Run r of every condition starts from the same GARL policy. Flights: "
     f"{FLIGHT_SECONDS:g} s from +100 ft, greedy, the task's 40-s deadline lifted; 'holds' = no rule of the task broken."
 )
@@ -496,27 +498,29 @@ MEASURED = (
     "within 2 % of the target, at 86 s on average); on the bare plant (100 generations) 2,672 ± 289 and 7 of 10 "
     "(overshoot 39.5 %, error 2.2 %); with the settings before (N_c = 20, 30 generations, 4 starts drawn in "
     "±100 ft, bare plant) 1 of 10. Cloned into Table 5.16's sections, before any TD update: 1 of 10 holds on the "
-    "damped plant, 0 on the bare. After 50 on-line SARSA(λ) episodes, damped plant: λ = 0.8, 0.5, 0.3 and AMRLS "
-    "hold in 6, 5, 4 and 5 of 10 and improve on their own run's GARL flight (it holds and GARL's does not, or "
-    "overshoot ≥ 1 point lower, or 2 % settling ≥ 1 s sooner) in 5, 5, 3 and 4; λ = 0.8's holding flights "
-    "overshoot 7.2 %, settle in 60.7 s (5 of 6), error 1.2 %; AMRLS's 5.8 %, 60.8 s (4 of 5), 1.8 %; 38–46 % of "
-    "the on-line episodes succeed. Bare plant: no learned flight holds, no on-line episode succeeds. Classical, "
+    "damped plant, 0 on the bare. After 100 on-line SARSA(λ) episodes, damped plant: λ = 0.8, 0.5, 0.3 and AMRLS "
+    "hold in 8, 8, 7 and 6 of 10 and improve on their own run's GARL flight (it holds and GARL's does not, or "
+    "overshoot ≥ 1 point lower, or 2 % settling ≥ 1 s sooner) in 5, 7, 6 and 4; λ = 0.8's holding flights "
+    "overshoot 9.0 %, settle in 56.6 s (6 of 8), error 1.3 %; AMRLS's 6.3 %, 73.9 s (5 of 6), 1.2 %; the median "
+    "steady-state errors of all 10 flights (∞ for one that does not hold) are 0.96, 2.14, 1.18 and 2.36 %; 57–64 % "
+    "of the on-line episodes succeed. Bare plant: no learned flight holds, no on-line episode succeeds. Classical, "
     "same measurement: the text's autopilot (Franklin et al.) holds, unsaturated with no overshoot, rise 16.2 s, "
     "settling 30.1 s, error 0.12 %; on the 15 angles overshoot 3.8 %, never settled in 2 % (3.2 % short); our LQI "
     "on the 15 angles overshoot 11.1 %, settling 60.8 s, error 0.7 %; our LQR on the 15 angles overshoot 4.9 %, "
     "never settled in 2 % (4.7 % short)."
 )
 WHY = (
-    " Not reproduced: GARL holds in 8 of 10, not 9 (10 of 10 at seed 1); HGATDRL improves on its GARL start in "
-    "5 of 10, not 7; and AMRLS's steady-state error is not smaller than its members' (its median over the 10 "
-    "flights, a flight that does not hold counting ∞, is none, as is λ = 0.5's and λ = 0.3's: half or more do not "
-    "hold; λ = 0.8's is 2.3 %). Where it loses (docs/hybrid.md): on the bare plant GARL is the first loss, and "
-    "the sections lose the rest (no cloned or learned flight holds); on the damped plant GARL holds, the cloning "
-    "into the sections loses the policy (8 → 1 flights that hold: along GARL's own flight the cloned table takes "
-    "GARL's angle at 73–100 % of the states, 89.7 % on average, every state in a cell the cloning reached — a "
-    "section collects pairs of several angles and keeps the most frequent — and those few other angles are enough "
-    "to break the flight) and TD wins half of it back. Cloned into prototype cells instead (the other reading, not chosen at seed 1) the policy survives "
-    "(8 → 8) but TD leaves it almost as it was (λ = 0.8 improves in 1 of 10)."
+    " Not reproduced: GARL holds in 8 of 10, not 9 (10 of 10 at seed 1); HGATDRL λ = 0.8 improves on its GARL "
+    "start in 5 of 10, not 7 (7 at seed 1; λ = 0.5 does in 7 at seed 0); AMRLS's median steady-state error, 2.36 %, "
+    "is not below its members' (0.96, 2.14, 1.18 %; at seed 1 it was, 0.73 against 1.43 %). Where it loses "
+    "(docs/hybrid.md): on the bare plant GARL is the first loss, and the sections lose the rest (no cloned or "
+    "learned flight holds); on the damped plant GARL nearly holds, the cloning into the sections loses the "
+    "policy (8 → 1 flights that hold: along GARL's own flight the cloned table takes GARL's angle at 73–100 % of "
+    "the states, 89.7 % on average, every state in a cell the cloning reached — a section collects pairs of "
+    "several angles and keeps the most frequent — and those few other angles are enough to break the flight) and "
+    "TD wins it back and more (1 → 8; the learned flights settle sooner than GARL's: 6 of 8 within 2 % of the "
+    "target, at 56.6 s, against GARL's 3 of 8 at 85.8 s). Cloned into prototype cells instead (the other reading, "
+    "not chosen at seed 1) the policy survives (8 → 8) but TD leaves it almost as it was."
 )
 
 EXPERIMENTS = [
@@ -529,8 +533,8 @@ EXPERIMENTS = [
     Experiment("figure-5.22", "Altitude: the AMRLS-of-HGATDRL controller on the changed A", "§5.5.2, Figure 5.22",
                (STUDY,), _summary("5.22"), _figures("5.22"), notes=SETTINGS_NOTE,
                comparison=MEASURED + " On the changed A (on the damped plant: the pitch damper closed around it, as "
-               "the text's autopilot flies it there): λ = 0.8, 0.5, 0.3 and AMRLS of the damped plant hold in 3, 3, 3 "
-               "and 4 of 10 (overshoot 2.4–4.0 %), of the bare plant in 1, 0, 0, 0; the text's autopilot holds (no "
+               "the text's autopilot flies it there): λ = 0.8, 0.5, 0.3 and AMRLS of the damped plant hold in 4, 4, 3 "
+               "and 4 of 10 (overshoot 1.4–3.8 %), of the bare plant in none; the text's autopilot holds (no "
                "overshoot, 3.2 % short after 100 s unsaturated, 4.4 % on the 15 angles), our LQR (designed on the "
                "changed A) on the 15 angles too (error 2.0 %), our LQI does not." + WHY),
 ]
