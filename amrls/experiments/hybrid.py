@@ -122,8 +122,8 @@ H = 4
 """Index of h in the observation and the state."""
 
 
-def plant_params(plant: str = "bare", params=NOMINAL) -> np.ndarray:
-    """The parameter array of ``params``'s model as the learners fly it: itself (``"bare"``), or (``"damped"``)
+def plant_params(plant: str = "bare", params=NOMINAL):
+    """The parameters of ``params``'s model as the learners fly it: itself (``"bare"``), or (``"damped"``)
     with the text's autopilot's pitch damper δe = −k_in·x closed around it, A − B·k_in with k_in = [0, 0, −1.8,
     −6, 0] (:data:`amrls.envs.altitude_lqr.K_INNER`): the learner's elevator angle is added to the damper's.
     On Eq. 5.7 the damped A is §5.5.2's changed A to its printed digits (761.14 for 761, −4.412 for −4.41)."""
@@ -212,7 +212,7 @@ _SEARCHES: dict = {}
 
 
 def _search(seed: int, run: int, jobs, plant: str = "bare"):
-    key = (seed, run, garl_config(plant), START_ALTITUDES, plant_params(plant).tobytes())
+    key = (seed, run, garl_config(plant), START_ALTITUDES, np.asarray(plant_params(plant)).tobytes())
     if key not in _SEARCHES:  # run r searches from the same initial population on either plant (one GARL stream)
         _SEARCHES[key] = evolve(landscape(jobs, plant), garl_config(plant), seed=seed,
                                 stream=condition_stream(STUDY, "GARL"), run=run)
