@@ -58,7 +58,7 @@ COMPILE_CPU = {
     "amrls.runner.maze._run_one": ("the maze loop", 30.0),
     "amrls.runner.control._run_one": ("the control loop", 18.0),
     "amrls.runner.pursuit._run_batch": ("the pursuit loop", 35.0),
-    "amrls.ensemble._agent_": ("the agent's step", 35.0),
+    "amrls.ensemble.core._agent_": ("the agent's step", 35.0),
     "amrls.evolution.evaluate._evaluate": ("the GARL evaluator", 15.0),
 }
 """What the first compile of one of the package's loops (module.function, or a prefix of it) goes on to compile,
