@@ -1,8 +1,11 @@
 """``amrls compile``: build every loop's kernels once, ahead of use, each loop in its own process, side by side.
 
 numba compiles a loop the first time it runs and keeps the machine code in its on-disk cache; a loop is compiled
-once for every ensemble, rule and weight method (they are numbers the loop reads), but separately for each task
-of the control loop (the task's functions are part of the compiled type). A tiny run of each loop here compiles
+once for each kernel set of the ensembles it runs (``amrls.ensemble.core.kernel_set``: the base rules, learners
+and weight methods, or all of them; the rule and the learners are numbers the loop reads), and separately for
+each task of the control loop (the task's functions are part of the compiled type). This builds the base kernel
+set, which the dissertation's maze and the package's defaults use; an ensemble with another rule, learner or
+weight method compiles the full set at its first run. A tiny run of each loop here compiles
 exactly what a real run of it would load later. Several processes compile at once — numba compiles in one thread
 — so on two cores the warm-up takes about half its CPU time.
 """

@@ -5,9 +5,13 @@ library asks about a rule — its kernel code, whether it weights the learners
 (Eq. 3.9), which information type of §3.4.1 it reads, whether it needs the
 learners' probability vectors, whether it needs homogeneous learners, whether
 a lone voter's decision decides it — is an attribute of its :class:`RuleInfo`,
-so no caller spells rule names or codes out. The compiled kernels, which take
-a rule as its integer code, read the same properties from the boolean arrays
-:data:`LONE_VOTE_DECIDES` and :data:`NEEDS_PROBABILITIES` (indexed by code).
+so no caller spells rule names or codes out. Each rule's row also registers
+its kernel (:data:`amrls.aggregation.rules.RULE_KERNELS`): adding a rule is
+its kernel plus one row here. The compiled kernels, which take a rule as its
+integer code, ask :func:`lone_vote_decides_in` and :func:`needs_probabilities_in`
+(compile-time answers for the rules of the ensemble's kernel set); the arrays
+:data:`LONE_VOTE_DECIDES` and :data:`NEEDS_PROBABILITIES` (indexed by code)
+hold the same for other code.
 
 :func:`aggregate_scores` applies a rule to NumPy arrays, outside the compiled loops.
 """
@@ -20,6 +24,7 @@ import numpy as np
 
 from amrls.aggregation import rules as _r
 from amrls.exploration.rules import argmax_random
+from amrls.utils.jit import KernelSet, kernel
 from amrls.utils.rng import make_states
 
 INFORMATION_TYPES = ("decision", "rank", "probability", "value")  # Types 1–4 of §3.4.1
@@ -79,46 +84,68 @@ def _rule_pair(code, short, long, information, lone_vote_decides, plain, weighte
     return entries, {long: short, f"weighted_{long}": f"w{short}"}
 
 
-# One row per kernel: (code, short name, long name, information type, lone vote decides, the plain
-# form's meaning, the weighted form's). A lone vote decides the voting rules: majority and plurality
-# count it alone; instant runoff finds it a majority in its first round; the improved majority keeps
-# the half holding it at every split. It does not decide the rules that read ranks, probabilities or
-# values, whose own tie-breaking may pick another of the learner's tied maxima.
+# One row per kernel, the one place a rule is registered: (code, short name, long name, information type,
+# lone vote decides, the plain form's meaning, the weighted form's), then its kernel and the arguments of
+# amrls.aggregation.rules.RULE_ARGUMENTS it reads, and whether the ensemble's default kernels compile it
+# (``base``: see amrls.ensemble.core.kernel_set; the others compile when a spec uses one). A lone vote
+# decides the voting rules: majority and plurality count it alone; instant runoff finds it a majority in
+# its first round; the improved majority keeps the half holding it at every split. It does not decide the
+# rules that read ranks, probabilities or values, whose own tie-breaking may pick another of the learner's
+# tied maxima.
 _KERNELS = (
     (_r.AVERAGE_PROBABILITY, "ap", "average_probability", "probability", False,
-     "average probability, Eq. (2.14)", "weighted average probability, Eqs. (2.18)/(3.12)"),
+     "average probability, Eq. (2.14)", "weighted average probability, Eqs. (2.18)/(3.12)",
+     dict(kernel=_r.weighted_average, reads="probs, weights, m, n, scores", base=True)),
     (_r.MAXIMAL_PROBABILITY, "mp", "maximal_probability", "probability", False,
-     "maximal probability, Eq. (2.15)", "weighted maximal probability, Eqs. (2.15)/(3.9)"),
+     "maximal probability, Eq. (2.15)", "weighted maximal probability, Eqs. (2.15)/(3.9)",
+     dict(kernel=_r.maximal_probability, reads="probs, weights, m, n, scores", base=True)),
     (_r.MAJORITY, "mv", "majority", "decision", True,
-     "majority voting, §2.3.2 item 3", "weighted majority voting (WMV), §2.3.2 item 8"),
+     "majority voting, §2.3.2 item 3", "weighted majority voting (WMV), §2.3.2 item 8",
+     dict(kernel=_r.majority, reads="votes, weights, m, n, scores", base=True)),
     (_r.PLURALITY, "pv", "plurality", "decision", True,
-     "plurality voting, §2.3.2 item 4", "weighted plurality voting, §2.3.2 item 4 with Eq. (3.9)"),
+     "plurality voting, §2.3.2 item 4", "weighted plurality voting, §2.3.2 item 4 with Eq. (3.9)",
+     dict(kernel=_r.vote_tally, reads="votes, weights, m, n, scores", base=True)),
     (_r.BORDA, "bc", "borda", "rank", False,
-     "Borda count, Eq. (2.17)", "weighted Borda count (WBC), §2.3.2 item 9"),
+     "Borda count, Eq. (2.17)", "weighted Borda count (WBC), §2.3.2 item 9",
+     dict(kernel=_r.borda_count, reads="values, weights, m, n, scores", base=True)),
     (_r.INSTANT_RUNOFF, "irv", "instant_runoff", "rank", True,
-     "instant runoff voting, §2.3.2 item 6", "weighted instant runoff voting, §2.3.2 item 6 with Eq. (3.9)"),
+     "instant runoff voting, §2.3.2 item 6", "weighted instant runoff voting, §2.3.2 item 6 with Eq. (3.9)",
+     dict(kernel=_r.instant_runoff, reads="values, votes, weights, m, n, rng, scores, work")),
     (_r.IMPROVED_MAJORITY, "imv", "improved_majority", "decision", True,
-     "improved majority vote for > 2 actions, §3.4.3", "weighted improved majority vote, §3.4.3"),
+     "improved majority vote for > 2 actions, §3.4.3", "weighted improved majority vote, §3.4.3",
+     dict(kernel=_r.improved_majority, reads="votes, weights, m, n, rng, scores")),
     (_r.Q_VALUE, "qv", "q_value", "value", False,
      "Q-value aggregation (homogeneous learners), §3.4.4",
-     "weighted Q-value aggregation (homogeneous learners), §3.4.4"),
+     "weighted Q-value aggregation (homogeneous learners), §3.4.4",
+     dict(kernel=_r.weighted_average, reads="values, weights, m, n, scores", base=True)),
     # Beside the dissertation's rules (docs/ensemble-quality.md).
     (_r.BOLTZMANN_MULTIPLICATION, "bm", "boltzmann_multiplication", "probability", False,
-     "Boltzmann multiplication, Wiering & van Hasselt 2008", "weighted Boltzmann multiplication (weights as exponents)"),
+     "Boltzmann multiplication, Wiering & van Hasselt 2008", "weighted Boltzmann multiplication (weights as exponents)",
+     dict(kernel=_r.boltzmann_multiplication, reads="probs, weights, m, n, scores")),
     (_r.BOLTZMANN_ADDITION, "ba", "boltzmann_addition", "probability", False,
-     "Boltzmann addition, Wiering & van Hasselt 2008", "weighted Boltzmann addition"),
+     "Boltzmann addition, Wiering & van Hasselt 2008", "weighted Boltzmann addition",
+     dict(kernel=_r.boltzmann_addition, reads="probs, weights, m, n, scores")),
     (_r.NORMALISED_Q_VALUE, "nqv", "normalised_q_value", "value", False,
      "Q-value aggregation of per-state z-scores (any learners), after §3.4.4",
-     "weighted Q-value aggregation of per-state z-scores (any learners)", True),
+     "weighted Q-value aggregation of per-state z-scores (any learners)",
+     dict(kernel=_r.normalised_q_value, reads="values, weights, m, n, scores", scale_free=True)),
 )
 
 RULES: dict[str, RuleInfo] = {}
 ALIASES: dict[str, str] = {}
+#: The codes the ensemble's default kernels compile (amrls.ensemble.core.kernel_set).
+BASE_RULE_CODES: set[int] = set()
 for _row in _KERNELS:
-    _entries, _aliases = _rule_pair(*_row)
+    *_info, _kernel = _row
+    _entries, _aliases = _rule_pair(*_info, scale_free=_kernel.get("scale_free", False))
     RULES.update(_entries)
     ALIASES.update(_aliases)
-del _row, _entries, _aliases
+    _r.RULE_KERNELS.register(_row[0], kernel=(_kernel["kernel"], _kernel["reads"]))
+    if _kernel.get("base"):
+        BASE_RULE_CODES.add(_row[0])
+del _row, _info, _kernel, _entries, _aliases
+_r.ALL_RULES = KernelSet({"rule": _r.RULE_KERNELS.codes()}, "every rule")
+
 
 def _by_code(attribute: str) -> np.ndarray:
     """``attribute`` of every rule as a read-only boolean array indexed by kernel code."""
@@ -129,12 +156,34 @@ def _by_code(attribute: str) -> np.ndarray:
     return table
 
 
-# For the compiled kernels, which know a rule by its code: ``LONE_VOTE_DECIDES[rule]``,
-# ``NEEDS_PROBABILITIES[rule]``. numba freezes a global array into the kernels that read
-# it, and its on-disk cache only notices edits to the kernel's own file: after changing
-# this table, clear the ``__pycache__`` of the modules whose kernels read these arrays.
+# The properties by code, as arrays: ``LONE_VOTE_DECIDES[rule]``, ``NEEDS_PROBABILITIES[rule]``. The
+# ensemble's kernels do not read them (numba would freeze a global array into its machine code, and its
+# cache checks only the kernel's own file): they ask :func:`lone_vote_decides_in` and
+# :func:`needs_probabilities_in`, which are built from RULES for the codes of the ensemble's KernelSet, whose
+# fingerprint covers this module.
 LONE_VOTE_DECIDES = _by_code("lone_vote_decides")
 NEEDS_PROBABILITIES = _by_code("needs_probabilities")
+
+
+@kernel(inline="always")
+def _yes():
+    return True
+
+
+@kernel(inline="always")
+def _no():
+    return False
+
+
+def _predicate(attribute: str) -> dict:
+    """A dispatch table that answers ``attribute`` of each rule code as a compile-time constant."""
+    return {info.code: ((_yes if getattr(info, attribute) else _no), "") for info in RULES.values()}
+
+
+lone_vote_decides_in = _r.RULE_KERNELS.dispatcher("lone_vote_decides_in", "", table=_predicate("lone_vote_decides"))
+"""``lone_vote_decides_in(kernels, rule)``: :attr:`RuleInfo.lone_vote_decides` of rule code ``rule``, compiled."""
+needs_probabilities_in = _r.RULE_KERNELS.dispatcher("needs_probabilities_in", "", table=_predicate("needs_probabilities"))
+"""``needs_probabilities_in(kernels, rule)``: :attr:`RuleInfo.needs_probabilities` of rule code ``rule``, compiled."""
 
 
 def resolve_rule(name: str) -> str:

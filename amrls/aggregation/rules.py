@@ -10,16 +10,16 @@ such as WMV and an exploration strategy").
 
 An unweighted rule (MV, BC, ...) is its weighted form with all weights 1, so
 one kernel serves both. The integer codes below are the kernels' names for
-the rules; the rules' names and properties are in
-:mod:`amrls.aggregation.registry`.
+the rules; the rules' names, properties and kernels are registered in
+:mod:`amrls.aggregation.registry` (one row per rule), which fills
+:data:`RULE_KERNELS`, the table :func:`aggregate_in` dispatches on.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-from amrls.utils.jit import kernel
+from amrls.utils.jit import CodeTable, kernel
 
 from amrls.exploration.rules import TIE_TOLERANCE
 from amrls.utils.rng import randint
@@ -280,31 +280,23 @@ def normalised_q_value(values, weights, m, n, scores):
             scores[j] /= total
 
 
+#: The rules' kernels by code, filled by the rules' registration (:data:`amrls.aggregation.registry.RULES`).
+RULE_KERNELS = CodeTable("rule", "aggregation rule")
+#: The arguments a rule's kernel may read (each rule's registration names the ones it reads).
+RULE_ARGUMENTS = "values, probs, votes, weights, m, n, rng, scores, work"
+aggregate_in = RULE_KERNELS.dispatcher("aggregate_in", RULE_ARGUMENTS)
+"""``aggregate_in(kernels, rule, values, probs, votes, weights, m, n, rng, scores, work)``: rule ``rule``'s
+scores, compiled for the rule codes of ``kernels`` (a :class:`~amrls.utils.jit.KernelSet`) only."""
+#: Every registered rule (set by the registry): what :func:`aggregate` compiles.
+ALL_RULES = None
+
+
 @kernel(inline='always')
 def aggregate(rule, values, probs, votes, weights, m, n, rng, scores, work):
     """Dispatch to rule ``rule`` (one of the module's integer codes) and write ``scores[:n]``.
 
+    Every registered rule is compiled in; an unregistered code raises ``ValueError``. The ensemble's
+    kernels use :func:`aggregate_in`, which compiles only the rules of its ensemble.
     ``work`` is a ``(3, n)`` float scratch array for instant runoff.
     """
-    if rule == AVERAGE_PROBABILITY:
-        weighted_average(probs, weights, m, n, scores)
-    elif rule == MAXIMAL_PROBABILITY:
-        maximal_probability(probs, weights, m, n, scores)
-    elif rule == MAJORITY:
-        majority(votes, weights, m, n, scores)
-    elif rule == PLURALITY:
-        vote_tally(votes, weights, m, n, scores)
-    elif rule == BORDA:
-        borda_count(values, weights, m, n, scores)
-    elif rule == INSTANT_RUNOFF:
-        instant_runoff(values, votes, weights, m, n, rng, scores, work)
-    elif rule == IMPROVED_MAJORITY:
-        improved_majority(votes, weights, m, n, rng, scores)
-    elif rule == BOLTZMANN_MULTIPLICATION:
-        boltzmann_multiplication(probs, weights, m, n, scores)
-    elif rule == BOLTZMANN_ADDITION:
-        boltzmann_addition(probs, weights, m, n, scores)
-    elif rule == NORMALISED_Q_VALUE:
-        normalised_q_value(values, weights, m, n, scores)
-    else:  # Q_VALUE
-        weighted_average(values, weights, m, n, scores)
+    aggregate_in(ALL_RULES, rule, values, probs, votes, weights, m, n, rng, scores, work)

@@ -33,23 +33,33 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from amrls.aggregation.registry import LONE_VOTE_DECIDES, NEEDS_PROBABILITIES
-from amrls.aggregation.rules import aggregate
+import functools
+import hashlib
+import sys
+from pathlib import Path
+
+from amrls.aggregation import registry as rule_registry
+from amrls.aggregation.registry import lone_vote_decides_in, needs_probabilities_in
+from amrls.aggregation.rules import RULE_KERNELS, aggregate_in
+from amrls.exploration import rules as exploration_rules
 from amrls.exploration.rules import EPSILON_GREEDY, action_probabilities, argmax_random, sample_action
 from amrls.features.encoders import encode_learners
 from amrls.learners import kernels as lk
-from amrls.utils.jit import kernel
+from amrls.learners import spec as learner_registry
+from amrls.utils.jit import KernelSet, kernel
 from amrls.utils.memory import require_memory
 from amrls.utils.rng import make_states, randint, uniform
+from amrls.weights import online as weight_registry
 from amrls.weights.online import (
     STAGED,
-    begin_episode_weights,
-    end_episode_weights,
-    learn_weights,
+    WEIGHT_KERNELS,
+    begin_weights_in,
+    end_weights_in,
+    learn_weights_in,
     memory_size,
-    record_td_error,
+    record_td_error_in,
     staged_weights,
-    update_weights,
+    update_weights_in,
 )
 
 
@@ -62,7 +72,9 @@ class CompiledEnsemble(NamedTuple):
     ``explore``: the exploration rule and its schedule
     (:meth:`~amrls.exploration.ExplorationSpec.as_array`); ``weight_method``,
     ``weight_params``, ``initial_weights``, ``stage_starts``, ``stage_weights``:
-    the on-line weights of §3.4.2 (:mod:`amrls.weights.online`).
+    the on-line weights of §3.4.2 (:mod:`amrls.weights.online`); ``kernels``: which
+    rule, learner and weight-method codes the kernels compile (:func:`kernel_set`),
+    carried by its numba type, with a fingerprint of what the codes mean.
     """
 
     int_params: np.ndarray
@@ -75,6 +87,63 @@ class CompiledEnsemble(NamedTuple):
     initial_weights: np.ndarray
     stage_starts: np.ndarray
     stage_weights: np.ndarray
+    kernels: KernelSet
+
+
+#: The modules whose source decides what the ensemble's compiled code does: the families' tables and
+#: kernels, and the kernels the step inlines. Their text is part of :func:`kernel_fingerprint`.
+_FINGERPRINTED = ("amrls.aggregation.rules", "amrls.aggregation.registry", "amrls.learners.kernels",
+                  "amrls.learners.spec", "amrls.weights.online", "amrls.exploration.rules", "amrls.ensemble.core",
+                  "amrls.features.encoders", "amrls.utils.rng", "amrls.utils.jit")
+
+
+@functools.cache
+def kernel_fingerprint() -> str:
+    """A hash of the tables that map codes to kernels and properties, and of the kernel modules' sources.
+
+    It is part of every :class:`CompiledEnsemble`'s numba type (:class:`~amrls.utils.jit.KernelSet`),
+    hence of the signature of every compiled loop that takes one: numba's on-disk cache checks a cached
+    function only against its own file, so without it a loop would keep the machine code of a rule
+    table or a kernel that has since changed; with it, the changed fingerprint finds no cache entry and
+    the loop compiles afresh.
+    """
+    digest = hashlib.sha256()
+    tables = (
+        RULE_KERNELS.describe(), lk.LEARNER_KERNELS.describe(), WEIGHT_KERNELS.describe(),
+        repr(sorted(rule_registry.RULES.items())), repr(sorted(rule_registry.ALIASES.items())),
+        repr(sorted(rule_registry.BASE_RULE_CODES)), repr(sorted(learner_registry.ALGORITHMS.items())),
+        repr(sorted(learner_registry.BASE_LEARNER_CODES)), repr(sorted(weight_registry.WEIGHT_METHODS.items())),
+        repr(sorted(weight_registry.BASE_WEIGHT_CODES)), repr(sorted(exploration_rules.EXPLORATION_RULES.items())),
+        repr(sorted(exploration_rules.SCHEDULES.items())),
+    )
+    for text in tables:
+        digest.update(text.encode())
+    for name in _FINGERPRINTED:
+        try:
+            digest.update(Path(sys.modules[name].__file__).read_bytes())
+        except (KeyError, OSError, TypeError):  # no source file: the tables alone
+            digest.update(name.encode())
+    return digest.hexdigest()[:16]
+
+
+def kernel_set(rule: int, algorithms, weight_method: int) -> KernelSet:
+    """The codes an ensemble's kernels compile: the base codes of every family, or every code of all of them.
+
+    Base (the registries' ``base`` flags): the rules AP, MP, MV, PV, BC, QV with their weighted forms,
+    the SARSA, Q and AC learners (one-step and λ), and the fixed, accumulative, hill-climber and staged
+    weights — the dissertation's maze, what the README's first command runs. An ensemble that uses
+    anything else compiles every code. Two variants at most, so that a process running many specs
+    compiles each loop at most twice (one kernel per spec would compile the maze loop five times for
+    Tables 5.1–5.3), while the common loop leaves out the heaviest kernels (instant runoff, the bandit
+    weight methods, Barto's ASE/ACE) that it never runs.
+    """
+    base = {"rule": rule_registry.BASE_RULE_CODES, "learner": learner_registry.BASE_LEARNER_CODES,
+            "weights": weight_registry.BASE_WEIGHT_CODES}
+    used = {"rule": {rule}, "learner": set(algorithms), "weights": {weight_method}}
+    tables = {"rule": RULE_KERNELS, "learner": lk.LEARNER_KERNELS, "weights": WEIGHT_KERNELS}
+    if all(used[family] <= base[family] for family in base):
+        return KernelSet({family: tuple(codes) for family, codes in base.items()}, kernel_fingerprint())
+    return KernelSet({family: table.codes() for family, table in tables.items()}, kernel_fingerprint())
 
 
 class AgentState(NamedTuple):
@@ -227,7 +296,7 @@ def ensemble_select(ensemble, state, buffers, now, explore_kind, explore_param, 
                 values[i, a] = -values[i, a]  # exact: negating again restores it
         buffers.votes[i] = argmax_random(values[i], n_actions, state.rng)
     action = 0
-    if m == 1 and explore_kind == EPSILON_GREEDY and LONE_VOTE_DECIDES[ensemble.rule] and (
+    if m == 1 and explore_kind == EPSILON_GREEDY and lone_vote_decides_in(ensemble.kernels, ensemble.rule) and (
             not ensemble.weighted or state.weights[0] > 0.0):
         # A lone voter's decision decides the rule (RuleInfo.lone_vote_decides), so the
         # scores would be one-hot on it and ε-greedy on them makes the same draws as this (the individual-learner
@@ -237,7 +306,7 @@ def ensemble_select(ensemble, state, buffers, now, explore_kind, explore_param, 
         else:
             action = buffers.votes[0]
     else:
-        if NEEDS_PROBABILITIES[ensemble.rule]:
+        if needs_probabilities_in(ensemble.kernels, ensemble.rule):
             for i in range(m):
                 kind = ensemble.int_params[i, lk.I_POLICY]
                 param = ensemble.float_params[i, lk.P_POLICY_PARAM]
@@ -245,8 +314,9 @@ def ensemble_select(ensemble, state, buffers, now, explore_kind, explore_param, 
                     explore_kind if kind < 0 else kind, explore_param if param < 0 else param,
                     values[i], n_actions, buffers.probs[i],
                 )
-        aggregate(ensemble.rule, values, buffers.probs, buffers.votes, state.weights if ensemble.weighted else buffers.ones, m, n_actions, state.rng,
-                  buffers.scores, buffers.work)
+        aggregate_in(ensemble.kernels, ensemble.rule, values, buffers.probs, buffers.votes,
+                     state.weights if ensemble.weighted else buffers.ones, m, n_actions, state.rng, buffers.scores,
+                     buffers.work)
         action = sample_action(explore_kind, explore_param, buffers.scores, n_actions, state.rng, buffers.work[0])
     if faulty:
         for i in range(m):
@@ -266,20 +336,22 @@ def ensemble_learn(ensemble, state, buffers, now, a_t, r_t1, a_t1, terminal, n_a
     after = 1 - now
     m = ensemble.int_params.shape[0]
     for i in range(m):
-        delta = lk.td_update(
-            i, ensemble.int_params[i], ensemble.float_params[i], state.W[i], state.rho, state.trace_slot[i], state.trace_value[i],
-            state.trace_count, state.pos[i], buffers.features[now, i], buffers.counts[now, i], a_t, r_t1, buffers.values[after, i], a_t1,
-            terminal, n_actions,
+        delta = lk.learner_update(
+            ensemble.kernels, ensemble.int_params[i, lk.I_ALGORITHM], i, ensemble.int_params[i],
+            ensemble.float_params[i], state.W[i], state.rho, state.trace_slot[i], state.trace_value[i],
+            state.trace_count, state.pos[i], buffers.features[now, i], buffers.counts[now, i], a_t, r_t1,
+            buffers.values[after, i], a_t1, terminal, n_actions,
         )
-        record_td_error(ensemble.weight_method, state.weight_memory, i, m, delta)
-    learn_weights(ensemble.weight_method, ensemble.weight_params, state.weights, state.weight_memory, m)
+        record_td_error_in(ensemble.kernels, ensemble.weight_method, state.weight_memory, i, m, delta)
+    learn_weights_in(ensemble.kernels, ensemble.weight_method, ensemble.weight_params, state.weights,
+                     state.weight_memory, m)
 
 
 @kernel(inline='always')
 def ensemble_reward(ensemble, state, buffers, a_t, r_t1):
     """Step (3) of §3.2.2: the weights learn from who agreed with a_t (``buffers.votes``) and from r_t1."""
-    update_weights(ensemble.weight_method, ensemble.weight_params, state.weights, buffers.votes, a_t, r_t1,
-                   state.weight_memory, ensemble.int_params.shape[0])
+    update_weights_in(ensemble.kernels, ensemble.weight_method, ensemble.weight_params, state.weights, buffers.votes,
+                      a_t, r_t1, state.weight_memory, ensemble.int_params.shape[0])
 
 
 @kernel(inline='always')
@@ -310,15 +382,15 @@ def begin_episode(ensemble, state, episode):
     if ensemble.weight_method == STAGED:
         staged_weights(ensemble.stage_starts, ensemble.stage_weights, episode, state.weights, ensemble.int_params.shape[0])
     else:
-        begin_episode_weights(ensemble.weight_method, ensemble.weight_params, state.weights, state.weight_memory,
-                              ensemble.int_params.shape[0])
+        begin_weights_in(ensemble.kernels, ensemble.weight_method, ensemble.weight_params, state.weights,
+                         state.weight_memory, ensemble.int_params.shape[0])
 
 
 @kernel
 def end_episode(ensemble, state, episode_return):
     """The per-episode part of the weights (the performance method's credit, §3.4.2)."""
-    end_episode_weights(ensemble.weight_method, ensemble.weight_params, state.weights, state.weight_memory,
-                        episode_return, ensemble.int_params.shape[0])
+    end_weights_in(ensemble.kernels, ensemble.weight_method, ensemble.weight_params, state.weights,
+                   state.weight_memory, episode_return, ensemble.int_params.shape[0])
 
 
 @kernel

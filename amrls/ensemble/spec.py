@@ -15,10 +15,12 @@ from dataclasses import MISSING, dataclass, field
 import numpy as np
 
 from amrls.aggregation.registry import RULES, resolve_rule
-from amrls.ensemble.core import CompiledEnsemble
+from amrls.aggregation.rules import RULE_KERNELS
+from amrls.ensemble.core import CompiledEnsemble, kernel_set
 from amrls.exploration.rules import ExplorationSpec
-from amrls.learners.spec import LearnerSpec
-from amrls.weights.online import DEFAULT_WEIGHT_METHOD, WeightSpec
+from amrls.learners.kernels import I_ALGORITHM, LEARNER_KERNELS
+from amrls.learners.spec import ALGORITHMS, LearnerSpec
+from amrls.weights.online import DEFAULT_WEIGHT_METHOD, WEIGHT_KERNELS, WEIGHT_METHODS, WeightSpec
 
 # The default rule and weight method of an ensemble (EnsembleSpec, the command line, amrls.api): chosen by the rule
 # of docs/ensemble-default.md, written before the runs (amrls.experiments.league.preregistered_choice on the
@@ -65,6 +67,11 @@ class EnsembleSpec:
                 f"got {', '.join(sorted({s.algorithm for s in learners}))}"
             )
         self.weights.arrays(len(learners))  # validates initial weights and stages against m
+        # Every code has a kernel (a table entry without one is refused here, before anything compiles).
+        RULE_KERNELS.check(RULES[self.rule].code, self.rule)
+        for spec in learners:
+            LEARNER_KERNELS.check(ALGORITHMS[spec.algorithm].code, spec.algorithm)
+        WEIGHT_KERNELS.check(WEIGHT_METHODS[self.weights.method].code, self.weights.method)
 
     @property
     def m(self) -> int:
@@ -80,6 +87,7 @@ class EnsembleSpec:
         ints, floats = zip(*(spec.param_rows() for spec in self.learners))
         method, wparams, initial, starts, stage_w = self.weights.arrays(self.m)
         info = RULES[self.rule]
+        algorithms = [int(row[I_ALGORITHM]) for row in ints]
         return CompiledEnsemble(
             int_params=np.stack(ints),
             float_params=np.stack(floats),
@@ -91,6 +99,7 @@ class EnsembleSpec:
             initial_weights=initial,
             stage_starts=starts,
             stage_weights=stage_w,
+            kernels=kernel_set(info.code, algorithms, method),
         )
 
     def to_dict(self) -> dict:

@@ -158,8 +158,10 @@ def action_probabilities(kind, param, values, n, out):
     best, n_best, _ = _n_maximisers(values, n)
     if kind == EPSILON_GREEDY:
         greedy_mass, spread = 1.0 - param, param / n
-    else:  # SEMI_UNIFORM, Eq. (2.6)
+    elif kind == SEMI_UNIFORM:  # Eq. (2.6)
         greedy_mass, spread = param, (1.0 - param) / n
+    else:  # ExplorationSpec and LearnerSpec refuse any other code when they are made
+        raise ValueError("amrls: unknown exploration code (not one of EXPLORATION_RULES)")
     for a in range(n):
         out[a] = spread
         if values[a] >= best - TIE_TOLERANCE:
@@ -190,11 +192,13 @@ def schedule_value(schedule, start, end, rate, episode):
     constant: ``start``; exponential: ``max(end, start·rate^episode)``;
     linear: ``max(end, start − rate·episode)``.
     """
+    if schedule == CONSTANT:
+        return start
     if schedule == EXPONENTIAL:
         return max(end, start * rate**episode)
     if schedule == LINEAR:
         return max(end, start - rate * episode)
-    return start
+    raise ValueError("amrls: unknown exploration schedule code (not one of SCHEDULES)")
 
 
 @kernel

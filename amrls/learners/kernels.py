@@ -26,7 +26,10 @@ and SARSA (Eq. 3.1) the λ = 0 cases of the same kernel.
 
 ``BARTO_AC`` is Barto, Sutton & Anderson's (1983) adaptive critic (ASE/ACE) as
 in Sutton & Anderson's ``pole.c``, for two actions (0 = left, 1 = right); it
-has its own kernel, :func:`barto_ac_update`, which ``td_update`` dispatches to.
+has its own kernel, :func:`barto_ac_update`; :func:`td_update` and the
+ensemble's :func:`learner_update` dispatch on the algorithm's code to the
+kernel its registration names (:data:`LEARNER_KERNELS`, filled from
+``amrls.learners.spec.ALGORITHMS``).
 Its actor is one weight ``w`` per feature, stored in row 1 (the push-right
 row) while row 0 stays 0, so the action values are ``(0, w)``: the decision
 (argmax) is "right iff w > 0" and Boltzmann with T = 1 gives exactly the ASE's
@@ -36,7 +39,7 @@ row) while row 0 stays 0, so the action values are ``(0, w)``: the decision
 
 from __future__ import annotations
 
-from amrls.utils.jit import flat_view, kernel
+from amrls.utils.jit import CodeTable, flat_view, kernel
 
 SARSA = 0  # SARSA and SARSA(λ), Eqs. (3.1), (3.3)–(3.4)
 Q_LEARNING = 1  # Q-learning and Watkins Q(λ), Eqs. (3.2), (3.5)–(3.6)
@@ -216,7 +219,7 @@ def barto_ac_update(
 
 
 @kernel(inline='always')
-def td_update(
+def linear_td_update(
     learner,
     int_params,
     float_params,
@@ -235,17 +238,13 @@ def td_update(
     terminal,
     n_actions,
 ):
-    """One TD(λ) update of learner ``learner`` for the transition (s_t, a_t, r_t1, s_t1, a_t1).
+    """One TD(λ) update of a SARSA, Q, AC or R learner ``learner`` for the transition (s_t, a_t, r_t1, s_t1, a_t1).
 
     ``values_t1`` holds Q(s_t1, ·) and, at index ``n_actions``, V(s_t1), taken
     before this update; at a terminal s_t1 the bootstrap is 0. ``rho`` is the
-    per-learner array of R-learning's average rewards. Returns δ
-    (for ``BARTO_AC``, see :func:`barto_ac_update`, the internal reinforcement r̂).
+    per-learner array of R-learning's average rewards. Returns δ.
     """
     algorithm = int_params[I_ALGORITHM]
-    if algorithm == BARTO_AC:
-        return barto_ac_update(learner, float_params, W, trace_slot, trace_value, trace_count, pos,
-                               features_t, n_active_t, a_t, r_t1, values_t1, terminal, n_actions)
     replacing = int_params[I_TRACE] == REPLACING
     alpha = float_params[P_ALPHA]
     beta = float_params[P_BETA]
@@ -276,8 +275,10 @@ def td_update(
             v_t += W[n_actions, features_t[k]]
         bootstrap = 0.0 if terminal else values_t1[n_actions]
         delta = r_t1 + gamma * bootstrap - v_t
-    else:  # R_LEARNING, Eq. (3.8): undiscounted, relative to the average reward ρ
+    elif algorithm == R_LEARNING:  # Eq. (3.8): undiscounted, relative to the average reward ρ
         delta = r_t1 - rho[learner] + max_t1 - q_sa
+    else:
+        raise ValueError("amrls: linear_td_update runs SARSA, Q, AC and R learners only")
 
     n_columns = W.shape[1]
     flat_W = flat_view(W)
@@ -321,3 +322,48 @@ def td_update(
         if q_sa_new >= best_t - 1e-12:
             rho[learner] += beta * (r_t1 - rho[learner] + max_t1 - best_t)
     return delta
+
+
+#: The learners' kernels by algorithm code, filled by the algorithms' registration
+#: (:data:`amrls.learners.spec.ALGORITHMS`).
+LEARNER_KERNELS = CodeTable("learner", "learner algorithm")
+#: The arguments a learner's kernel may read (each algorithm's registration names the ones it reads).
+TD_ARGUMENTS = ("learner, int_params, float_params, W, rho, trace_slot, trace_value, trace_count, pos, features_t, "
+                "n_active_t, a_t, r_t1, values_t1, a_t1, terminal, n_actions")
+learner_update = LEARNER_KERNELS.dispatcher("learner_update", TD_ARGUMENTS)
+"""``learner_update(kernels, algorithm, <TD_ARGUMENTS>)``: the TD update of a learner of code ``algorithm``,
+compiled for the learner codes of ``kernels`` (a :class:`~amrls.utils.jit.KernelSet`) only; returns δ."""
+#: Every registered algorithm (set by amrls.learners.spec): what :func:`td_update` compiles.
+ALL_LEARNERS = None
+
+
+@kernel(inline='always')
+def td_update(
+    learner,
+    int_params,
+    float_params,
+    W,
+    rho,
+    trace_slot,
+    trace_value,
+    trace_count,
+    pos,
+    features_t,
+    n_active_t,
+    a_t,
+    r_t1,
+    values_t1,
+    a_t1,
+    terminal,
+    n_actions,
+):
+    """One TD(λ) update of learner ``learner`` for the transition (s_t, a_t, r_t1, s_t1, a_t1), any algorithm.
+
+    The kernel of the algorithm ``int_params[I_ALGORITHM]``: :func:`linear_td_update`, or for
+    ``BARTO_AC`` :func:`barto_ac_update` (which returns the internal reinforcement r̂). Every registered
+    algorithm is compiled in; the ensemble's kernels use :func:`learner_update`, which compiles only the
+    algorithms of its ensemble.
+    """
+    return learner_update(ALL_LEARNERS, int_params[I_ALGORITHM], learner, int_params, float_params, W, rho,
+                          trace_slot, trace_value, trace_count, pos, features_t, n_active_t, a_t, r_t1, values_t1,
+                          a_t1, terminal, n_actions)

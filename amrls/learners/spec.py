@@ -3,8 +3,9 @@
 :data:`ALGORITHMS` is the one table of the learning algorithms: each entry
 gives the kernel, a short label, a one-line meaning citing the dissertation,
 the :class:`LearnerSpec` settings the algorithm reads, the policy that makes
-its probability vector by default, and its constraints (the range of α, the
-trace kinds, a fixed number of actions). :class:`LearnerSpec`, the command
+its probability vector by default, its constraints (the range of α, the
+trace kinds, a fixed number of actions) and its TD kernel: adding a learner
+is its kernel plus one entry here. :class:`LearnerSpec`, the command
 line's help and its error messages read it from there (the command line
 refuses a setting an algorithm does not read; :class:`LearnerSpec` ignores
 it, so that an experiment may give every learner the same β).
@@ -13,12 +14,14 @@ it, so that an experiment may give every learner the same β).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
+from typing import Callable
 
 import numpy as np
 
 from amrls.learners import kernels as k
 from amrls.exploration.rules import EXPLORATION_KINDS, EXPLORATION_RULES
+from amrls.utils.jit import KernelSet
 
 TRACES = {"accumulating": k.ACCUMULATING, "replacing": k.REPLACING}  # Eqs. (2.3) and (2.4)
 # Injected faults (LearnerSpec.fault), to measure the fault tolerance the dissertation claims (§3.2).
@@ -65,6 +68,13 @@ class AlgorithmInfo:
         The number of actions it needs, or ``None`` for any.
     aliases:
         Other names it is known by (besides ``_``/``-``/space and case variants).
+    kernel, reads:
+        Its TD kernel (:mod:`amrls.learners.kernels`) and the arguments of
+        ``kernels.TD_ARGUMENTS`` it reads: the algorithm's registration in
+        ``kernels.LEARNER_KERNELS``.
+    base:
+        Whether the ensemble's default kernels compile it (the others compile
+        when a spec uses one; ``amrls.ensemble.core.kernel_set``).
     """
 
     code: int
@@ -76,6 +86,9 @@ class AlgorithmInfo:
     traces: tuple[str, ...] = tuple(TRACES)
     n_actions: int | None = None
     aliases: tuple[str, ...] = ()
+    kernel: Callable = field(default=k.linear_td_update, repr=False, compare=False)
+    reads: str = field(default=k.TD_ARGUMENTS, repr=False)
+    base: bool = True
 
     @property
     def has_lambda(self) -> bool:
@@ -96,14 +109,23 @@ ALGORITHMS: dict[str, AlgorithmInfo] = {
                                aliases=("ac", "actor_critic", "ac(λ)", "ac(lambda)")),
     # Undiscounted (Eq. 3.8): γ is not read; β is the step size of the average reward ρ.
     "r_learning": AlgorithmInfo(k.R_LEARNING, "R", "R-learning, Eqs. (3.7)–(3.8) (β: the step size of ρ)",
-                                _reads(*_LAMBDA, "beta", without=("gamma",)), aliases=("r", "rlearning")),
+                                _reads(*_LAMBDA, "beta", without=("gamma",)), aliases=("r", "rlearning"), base=False),
     # Barto, Sutton & Anderson's ASE/ACE: its actor traces are scaled by (1 − λ)/2, so α is unbounded
     # (they use 1000); it accumulates its traces; its values (0, w) are for left and right only.
     "barto_ac": AlgorithmInfo(k.BARTO_AC, "Barto-AC(λ)", "AC(λ) in the style of Barto et al.'s adaptive critic (ASE/ACE)",
                               _reads(*_LAMBDA, "beta", "lam_critic", without=("traces",)),
                               default_policy=("boltzmann", 1.0), alpha_max=math.inf, traces=("accumulating",),
-                              n_actions=k.BARTO_N_ACTIONS, aliases=("barto", "ase_ace", "ase/ace")),
+                              n_actions=k.BARTO_N_ACTIONS, aliases=("barto", "ase_ace", "ase/ace"),
+                              kernel=k.barto_ac_update, base=False,
+                              reads="learner, float_params, W, trace_slot, trace_value, trace_count, pos, features_t, "
+                                    "n_active_t, a_t, r_t1, values_t1, terminal, n_actions"),
 }
+for _info in ALGORITHMS.values():
+    k.LEARNER_KERNELS.register(_info.code, kernel=(_info.kernel, _info.reads))
+del _info
+k.ALL_LEARNERS = KernelSet({"learner": k.LEARNER_KERNELS.codes()}, "every learner")
+#: The codes the ensemble's default kernels compile (amrls.ensemble.core.kernel_set).
+BASE_LEARNER_CODES = {info.code for info in ALGORITHMS.values() if info.base}
 ALGORITHM_ALIASES = {alias: name for name, info in ALGORITHMS.items() for alias in info.aliases}
 
 

@@ -11,6 +11,16 @@ a selection step went from ~130 ns to ~24 ns without it.
 the sparse trace lists index (``amrls.learners.kernels``); :func:`clear_cache`
 deletes the package's compiled kernels from numba's on-disk cache.
 
+Dispatch by code
+----------------
+A family of kernels chosen by an integer code (the aggregation rules, the
+learners, the weight methods) registers each code with its kernels in a
+:class:`CodeTable`. Its dispatchers are numba ``overload``s generated, at
+compile time, for the codes of a :class:`KernelSet` — a value without data
+whose numba type carries the codes and a fingerprint — with one explicit
+branch per code and a last branch that raises, so an unknown code can never
+run another member, and a loop compiles only the members its ensemble may use.
+
 Without the JIT
 ---------------
 With ``NUMBA_DISABLE_JIT=1`` numba's decorators return the plain Python
@@ -209,7 +219,10 @@ def clear_cache(package_dir=None, cache_dir=None, own_dirs=None) -> list[Path]:
     Why it is needed: numba checks a cached function only against the
     timestamp of its *own* source file, so a cached kernel keeps the old
     machine code of a kernel it calls from another module after that one is
-    edited. The next run compiles every kernel afresh, once.
+    edited. (Every loop that takes a ``CompiledEnsemble`` is safe from this
+    for the rule, learner, weight and exploration modules: their tables and
+    sources are part of the ensemble's numba type, :class:`KernelSet`.) The
+    next run compiles every kernel afresh, once.
 
     Where the files are (:mod:`amrls.utils.numba_cache`): with
     ``NUMBA_CACHE_DIR`` set, for a source folder ``F`` in
@@ -307,3 +320,179 @@ def _compile_in_a_fresh_thread(dispatcher, signature) -> None:
     worker.join()
     if failed:
         raise failed[0]
+
+
+# --------------------------------------------------------------------------
+# Dispatch by code, specialised by type: a kernel family's code table
+# --------------------------------------------------------------------------
+
+
+class KernelSet:
+    """Which codes of each kernel family (``rule``, ``learner``, ``weights``) an ensemble's kernels compile.
+
+    It travels into compiled code as a field of ``amrls.ensemble.CompiledEnsemble`` and holds no data: its
+    numba type, :class:`KernelSetType`, carries the codes and a fingerprint of what they mean (the
+    families' tables and the kernels' sources, ``amrls.ensemble.core.kernel_fingerprint``). A
+    :class:`CodeTable`'s dispatcher, given a KernelSet, is compiled with one branch per code it carries
+    (so a loop compiles only those kernels), and its last branch raises: a code outside the set never
+    runs another family member. Since the fingerprint is part of the type, hence of every compiled
+    signature, numba's on-disk cache finds no entry after a table or a kernel module changed, and
+    compiles afresh instead of loading stale machine code.
+    """
+
+    __slots__ = ("families", "fingerprint")
+
+    def __init__(self, families: dict[str, tuple[int, ...]], fingerprint: str):
+        self.families = tuple(sorted((family, tuple(sorted(set(codes)))) for family, codes in families.items()))
+        self.fingerprint = fingerprint
+
+    def codes(self, family: str) -> tuple[int, ...]:
+        return dict(self.families)[family]
+
+    def __eq__(self, other):
+        return isinstance(other, KernelSet) and (self.families, self.fingerprint) == (other.families,
+                                                                                      other.fingerprint)
+
+    def __hash__(self):
+        return hash((self.families, self.fingerprint))
+
+    def __repr__(self):
+        return f"KernelSet({dict(self.families)!r}, {self.fingerprint!r})"
+
+
+class KernelSetType(types.Type):
+    """numba type of a :class:`KernelSet`: one type per (codes per family, fingerprint); it pickles as plain data."""
+
+    def __init__(self, families, fingerprint: str) -> None:
+        self.families = tuple((str(f), tuple(int(c) for c in codes)) for f, codes in families)
+        self.fingerprint = fingerprint
+        text = ";".join(f"{family}={','.join(map(str, codes))}" for family, codes in self.families)
+        super().__init__(name=f"KernelSet[{text}@{fingerprint}]")
+
+    def codes(self, family: str) -> tuple[int, ...]:
+        return dict(self.families)[family]
+
+
+if not JIT_DISABLED:
+    from numba.core.imputils import lower_constant
+    from numba.extending import NativeValue, box, models, overload, register_model, typeof_impl, unbox
+
+    @typeof_impl.register(KernelSet)
+    def _typeof_kernel_set(value, context):
+        return KernelSetType(value.families, value.fingerprint)
+
+    register_model(KernelSetType)(models.OpaqueModel)  # no data: everything is in the type
+
+    @unbox(KernelSetType)
+    def _unbox_kernel_set(typ, obj, c):
+        return NativeValue(c.context.get_dummy_value())
+
+    @box(KernelSetType)
+    def _box_kernel_set(typ, val, c):
+        return c.pyapi.unserialize(c.pyapi.serialize_object(KernelSet(dict(typ.families), typ.fingerprint)))
+
+    @lower_constant(KernelSetType)
+    def _constant_kernel_set(context, builder, ty, pyval):
+        return context.get_dummy_value()
+
+
+class CodeTable:
+    """One kernel family's codes and, per code, the kernel that runs it: the one place a family member registers.
+
+    ``family`` names the :class:`KernelSet` entry (``"rule"``); ``what`` is how messages name a member
+    ("aggregation rule"); ``hooks`` the points where the family runs a kernel (one, ``"kernel"``, for a
+    rule or a learner; five for a weight method). :meth:`register` adds a code with, per hook, its
+    kernel and the arguments it reads (a comma-separated subset of the dispatcher's parameters), or
+    ``None`` for "nothing to do at this hook"; :meth:`dispatcher` makes a function ``name(kernels, code,
+    *params)`` that runs the hook's kernel of ``code`` — compiled, one explicit branch per code in
+    ``kernels`` (a :class:`KernelSet`), the last raising ``ValueError`` — and :meth:`check` refuses a
+    code with no kernel in one line, which is how a spec refuses it before anything compiles.
+    """
+
+    def __init__(self, family: str, what: str, hooks: tuple[str, ...] = ("kernel",)):
+        self.family = family
+        self.what = what
+        self.tables: dict[str, dict] = {hook: {} for hook in hooks}
+
+    def register(self, code: int, **hooks) -> None:
+        """Add ``code`` with ``hook=(kernel, reads)`` or ``hook=None`` for every hook; another entry under a
+        registered code is an error (two names may share a code and its kernels)."""
+        if set(hooks) != set(self.tables):
+            raise ValueError(f"a {self.what} registers {', '.join(self.tables)}; got {', '.join(hooks)}")
+        for hook, entry in hooks.items():
+            entry = None if entry is None else (entry[0], " ".join(entry[1].split()))
+            table = self.tables[hook]
+            if code in table and table[code] != entry:
+                raise ValueError(f"{self.what} code {code} is registered already, with other kernels")
+            table[code] = entry
+
+    def check(self, code: int, name: str) -> int:
+        """``code``, refused in one line unless it is registered (the spec's check, before anything compiles)."""
+        if not all(code in table for table in self.tables.values()):
+            raise ValueError(f"{self.what} {name!r} has code {code}, which has no kernel registered "
+                             f"(register it with its {self.what} entry)")
+        return code
+
+    def codes(self) -> tuple[int, ...]:
+        return tuple(sorted(next(iter(self.tables.values()))))
+
+    def describe(self) -> str:
+        """Every code, its kernels and what they read, as text (part of the kernels' fingerprint)."""
+        return ";".join(f"{hook}:{code}:" + ("-" if entry is None else
+                                            f"{entry[0].__module__}.{entry[0].__name__}({entry[1]})")
+                        for hook, table in self.tables.items() for code, entry in sorted(table.items()))
+
+    def dispatcher(self, name: str, params: str, hook: str = "kernel", *, table: dict | None = None):
+        """``name(kernels, code, <params>)``: run the ``hook`` kernel of ``code`` with the arguments it reads.
+
+        ``table`` (code -> ``(kernel, reads)`` or ``None``) replaces the registered one (the rules'
+        compile-time properties); it is read when a dispatcher is first built for a set of codes (at
+        compile time), so registrations made after this call count. Compiled, the dispatcher is an
+        ``overload`` built for the codes of the KernelSet's type, a function of its own (numba does not
+        inline it; LLVM does); with ``NUMBA_DISABLE_JIT=1`` the same generated function runs as Python.
+        """
+        params = ", ".join(p.strip() for p in params.split(",") if p.strip())
+        built = {}
+
+        def build(codes):
+            if codes not in built:
+                built[codes] = self._generate(name, params, codes, self.tables[hook] if table is None else table)
+            return built[codes]
+
+        namespace = {"build": build, "family": self.family, "KernelSetType": KernelSetType}
+        exec(f"def {name}(kernels, code, {params}):\n"  # noqa: S102  (a fixed template)
+             f"    return build(kernels.codes(family))(kernels, code, {params})\n"
+             f"def typer(kernels, code, {params}):\n"
+             f"    if isinstance(kernels, KernelSetType):\n"
+             f"        return build(kernels.codes(family))\n", namespace)
+        stub = namespace[name]
+        stub.__doc__ = f"Run the {self.what}'s {hook} of ``code`` (one of ``kernels``' {self.family} codes)."
+        if not JIT_DISABLED:
+            # Not inlined by numba: an inlined overload makes numba run its dead-code elimination over the
+            # caller, whose alias analysis misses arrays reached through a NamedTuple built in the caller
+            # (the pursuit loop's per-predator state) and drops stores to them. Compiled as a function of its
+            # own with the kernels' settings, it is small enough for LLVM to inline into the caller.
+            overload(stub, inline="never", jit_options=dict(_nrt=False, error_model="numpy"))(namespace["typer"])
+        return stub
+
+    def _generate(self, name, params, codes, table):
+        """One dispatcher for ``codes``: a branch per kernel (codes sharing one share it), the last raising."""
+        missing = [code for code in codes if code not in table]
+        if missing:
+            raise ValueError(f"{name}: no entry for {self.what} code(s) {missing}")
+        branches: dict = {}
+        for code in codes:
+            branches.setdefault(table[code], []).append(code)
+        lines = [f"def {name}(kernels, code, {params}):"]
+        namespace = {}
+        for k, (entry, members) in enumerate(branches.items()):
+            lines.append(f"    if {' or '.join(f'code == {code}' for code in members)}:")
+            if entry is None:
+                lines.append("        return")
+            else:
+                namespace[f"_kernel{k}"] = entry[0]
+                lines.append(f"        return _kernel{k}({entry[1]})")
+        lines.append(f"    raise ValueError(\"amrls: a {self.what} code the ensemble's kernels were not compiled for \"")
+        lines.append("                     \"(make the CompiledEnsemble with EnsembleSpec.compile())\")")
+        exec("\n".join(lines), namespace)  # noqa: S102  (generated from the registered table)
+        return namespace[name]

@@ -66,7 +66,7 @@ import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
-from amrls.utils.jit import kernel
+from amrls.utils.jit import CodeTable, KernelSet, kernel
 
 FIXED = 0
 ACCUMULATIVE = 1
@@ -85,46 +85,27 @@ RETURN_OVERLAP = 11
 @dataclass(frozen=True)
 class WeightMethodInfo:
     """One weight method: its kernel code, a one-line meaning, the :class:`WeightSpec` settings it reads,
-    and whether a lone learner's weight can never fall below where it started (so that a lone voter
-    with a positive initial weight keeps deciding a weighted vote)."""
+    whether a lone learner's weight can never fall below where it started (so that a lone voter with a
+    positive initial weight keeps deciding a weighted vote), its kernels — per hook, ``(kernel, the
+    arguments it reads)`` or ``None`` (nothing to do then): ``update`` every step (``UPDATE_ARGUMENTS``),
+    ``record`` each learner's TD error, ``learn`` after the learners updated, ``begin`` and ``end`` of an
+    episode — and whether the ensemble's default kernels compile it (``base``;
+    ``amrls.ensemble.core.kernel_set``)."""
 
     code: int
     description: str
     params: tuple[str, ...]
     lone_weight_never_falls: bool
+    update: tuple | None = field(default=None, repr=False)
+    record: tuple | None = field(default=None, repr=False)
+    learn: tuple | None = field(default=None, repr=False)
+    begin: tuple | None = field(default=None, repr=False)
+    end: tuple | None = field(default=None, repr=False)
+    base: bool = False
 
 
 DEFAULT_WEIGHT_METHOD = "accumulative"  # chosen with amrls.ensemble.DEFAULT_RULE (which says how)
 
-WEIGHT_METHODS: dict[str, WeightMethodInfo] = {
-    "fixed": WeightMethodInfo(FIXED, "the initial weights, never changed (all 1: the unweighted rules)", ("initial",),
-                             True),
-    "accumulative": WeightMethodInfo(ACCUMULATIVE, "w_i += 1 when learner i is selected, §3.4.2", ("initial",), True),
-    # With one learner the penalty δ/(m − 1) is 0: its weight only grows.
-    "hill_climber": WeightMethodInfo(HILL_CLIMBER, "w_i += δ when selected, −= δ/(m − 1) otherwise, §3.4.2",
-                                     ("delta", "initial"), True),
-    "performance": WeightMethodInfo(PERFORMANCE, "per-episode credit from the return to the learners that agreed, "
-                                    "§3.4.2", ("eta", "baseline_rate", "min_weight", "initial"), False),
-    "staged": WeightMethodInfo(STAGED, "weights set by episode from a table of stages, §5.1.2", ("initial", "stages"),
-                               False),
-    "reward_credit": WeightMethodInfo(REWARD_CREDIT, "discounted mean reward of the steps a learner agreed on, "
-                                      "min-max scaled, §3.4.2", ("discount", "min_weight"), True),
-    "hedge": WeightMethodInfo(HEDGE, "exponential weights over each learner's own TD error (Hedge)",
-                              ("hedge_rate", "min_weight", "initial"), True),
-    "ucb": WeightMethodInfo(UCB, "UCB1 bandit over episode returns picks the leading learner per episode",
-                            ("ucb_c", "ucb_discount"), True),
-    "esbas": WeightMethodInfo(ESBAS, "ESBAS: a UCB1 bandit over episode returns, reset at epochs of doubling length, "
-                              "picks the leading learner per episode", ("ucb_c", "first_epoch"), True),
-    "balancing": WeightMethodInfo(BALANCING, "regret balancing: the learner with the smallest candidate regret bound "
-                                  "leads the episode; bounds double when returns refute them",
-                                  ("balance_d", "balance_delta"), True),
-    "return_credit": WeightMethodInfo(RETURN_CREDIT, "discounted mean return of the episodes a learner agreed in "
-                                      "(weighted by its agreement share), min-max scaled",
-                                      ("credit_discount", "min_weight", "initial"), True),
-    "return_overlap": WeightMethodInfo(RETURN_OVERLAP, "return_credit's weights, 0 for the learners whose return "
-                                       "estimate's confidence interval lies below the leader's",
-                                       ("credit_discount", "credit_z", "min_weight", "initial"), True),
-}
 
 # Columns of the weight parameter array.
 (W_DELTA, W_ETA, W_BASELINE_RATE, W_MIN, W_DISCOUNT, W_HEDGE_RATE, W_UCB_C, W_UCB_DISCOUNT, W_FIRST_EPOCH, W_BALANCE_D,
@@ -152,32 +133,36 @@ def old_memory_sizes(m: int) -> tuple[int, ...]:
     return M_AGREE + m, M_AGREE + 3 * m + 3
 
 
-@kernel(inline='always')
-def update_weights(method, params, weights, votes, action, reward, memory, m):
-    """One step of weight learning after the ensemble executed ``action`` and earned ``reward``.
+# -- each method's kernels, by hook (registered with the method in WEIGHT_METHODS, at the end) ------------
 
-    ``memory`` (see :func:`memory_size`) collects the performance method's
-    per-episode agreement counts; :func:`end_episode_weights` spends them.
-    """
-    if method == ACCUMULATIVE:
-        for i in range(m):
-            if votes[i] == action:
-                weights[i] += 1.0
-    elif method == HILL_CLIMBER:
-        delta = params[W_DELTA]
-        penalty = delta / (m - 1) if m > 1 else 0.0
-        for i in range(m):
-            if votes[i] == action:
-                weights[i] += delta
-            else:
-                weights[i] = max(0.0, weights[i] - penalty)
-    elif method == PERFORMANCE or method == RETURN_CREDIT or method == RETURN_OVERLAP:
-        memory[M_STEPS] += 1.0
-        for i in range(m):
-            if votes[i] == action:
-                memory[M_AGREE + i] += 1.0
-    elif method == REWARD_CREDIT:
-        reward_credit(params, weights, votes, action, reward, memory, m)
+
+@kernel(inline='always')
+def accumulative_step(weights, votes, action, m):
+    """``accumulative``: ``w_i += 1`` when learner i agreed with the executed action (§3.4.2)."""
+    for i in range(m):
+        if votes[i] == action:
+            weights[i] += 1.0
+
+
+@kernel(inline='always')
+def hill_climber_step(params, weights, votes, action, m):
+    """``hill_climber``: ``w_i += δ`` when learner i agreed, ``w_i −= δ/(m − 1)`` (not below 0) otherwise."""
+    delta = params[W_DELTA]
+    penalty = delta / (m - 1) if m > 1 else 0.0
+    for i in range(m):
+        if votes[i] == action:
+            weights[i] += delta
+        else:
+            weights[i] = max(0.0, weights[i] - penalty)
+
+
+@kernel(inline='always')
+def count_agreements(votes, action, memory, m):
+    """The episode's steps and each learner's agreements, which the return-following methods spend at its end."""
+    memory[M_STEPS] += 1.0
+    for i in range(m):
+        if votes[i] == action:
+            memory[M_AGREE + i] += 1.0
 
 
 @kernel(inline='always')
@@ -222,24 +207,24 @@ def min_max_weights(w_min, weights, memory, m):
 
 
 @kernel(inline='always')
-def record_td_error(method, memory, i, m, delta):
-    """Keep learner i's TD error δ_i of this step for :func:`learn_weights` (hedge only; −1 marks a non-finite δ)."""
-    if method == HEDGE and m > 1:  # a lone learner's errors are never read (learn_weights)
+def hedge_record(memory, i, m, delta):
+    """``hedge``: keep learner i's TD error δ_i of this step for :func:`hedge_learn` (−1 marks a non-finite δ)."""
+    if m > 1:  # a lone learner's errors are never read (hedge_learn)
         memory[M_AGREE + m + i] = abs(delta) if math.isfinite(delta) else -1.0
 
 
 @kernel(inline='always')
-def learn_weights(method, params, weights, memory, m):
-    """After every learner updated: Hedge's exponential-weights step on the TD errors :func:`record_td_error` kept.
+def hedge_learn(params, weights, memory, m):
+    """``hedge``, after every learner updated: the exponential-weights step on the TD errors :func:`hedge_record` kept.
 
     ``ℓ_i = |δ_i| / max_j |δ_j|`` (1 for a non-finite δ_i, 0 when every error is 0),
     ``w_i ← max(w_min, w_i exp(−η ℓ_i))``, then rescaled to the weights' total before
     the step (the scale the weighted rules see stays that of the initial weights;
     the floor, about ``w_min`` after the rescaling, lets a learner regain weight).
-    A no-op for the other methods, and for a lone learner: rescaled to the total before the step, its
-    weight would stay its own (up to the rounding of that rescaling), and it decides alone anyway.
+    A no-op for a lone learner: rescaled to the total before the step, its weight would stay its own (up
+    to the rounding of that rescaling), and it decides alone anyway.
     """
-    if method != HEDGE or m == 1:
+    if m == 1:
         return
     e0 = M_AGREE + m
     worst = 0.0
@@ -262,24 +247,30 @@ def learn_weights(method, params, weights, memory, m):
             weights[i] *= before / floored
 
 
-@kernel
-def begin_episode_weights(method, params, weights, memory, m):
-    """``ucb``, ``esbas``, ``balancing``: choose this episode's leader and give it all the weight.
-
-    ``ucb``: UCB1 (module docstring, :func:`ucb1_leader`); ``esbas``: :func:`esbas_leader`; ``balancing``:
-    :func:`balancing_leader`. A no-op for the other methods.
-    """
-    if method == UCB:
-        leader = ucb1_leader(params[W_UCB_C], memory, m)
-    elif method == ESBAS:
-        leader = esbas_leader(params, memory, m)
-    elif method == BALANCING:
-        leader = balancing_leader(params, memory, m)
-    else:
-        return
+@kernel(inline='always')
+def lead(leader, weights, memory, m):
+    """Make ``leader`` the episode's leader: all the weight (1, the others 0), remembered for the episode's end."""
     memory[M_AGREE + 3 * m] = leader
     for i in range(m):
         weights[i] = 1.0 if i == leader else 0.0
+
+
+@kernel(inline='always')
+def ucb_begin(params, weights, memory, m):
+    """``ucb``: UCB1 (module docstring, :func:`ucb1_leader`) chooses the episode's leader."""
+    lead(ucb1_leader(params[W_UCB_C], memory, m), weights, memory, m)
+
+
+@kernel(inline='always')
+def esbas_begin(params, weights, memory, m):
+    """``esbas``: :func:`esbas_leader` chooses the episode's leader."""
+    lead(esbas_leader(params, memory, m), weights, memory, m)
+
+
+@kernel(inline='always')
+def balancing_begin(params, weights, memory, m):
+    """``balancing``: :func:`balancing_leader` chooses the episode's leader."""
+    lead(balancing_leader(params, memory, m), weights, memory, m)
 
 
 @kernel(inline='always')
@@ -442,37 +433,50 @@ def overlap_weights(z, weights, memory, m):
             weights[i] = 0.0
 
 
-@kernel
-def end_episode_weights(method, params, weights, memory, episode_return, m):
-    """The performance method's per-episode credit; ucb's, esbas' and balancing's record of the leader's
-    return (balancing: then its test); the return methods' estimates and weights (module docstring).
+@kernel(inline='always')
+def ucb_end(params, memory, episode_return, m):
+    """``ucb``: the leader's return, after the old episodes faded (discounted UCB, Garivier & Moulines 2011)."""
+    first = True
+    for i in range(m):
+        first = first and memory[M_AGREE + 2 * m + i] == 0.0
+        # Discounted UCB (Garivier & Moulines 2011): old episodes fade, as the learners improve.
+        memory[M_AGREE + m + i] *= params[W_UCB_DISCOUNT]
+        memory[M_AGREE + 2 * m + i] *= params[W_UCB_DISCOUNT]
+    record_leader_return(memory, m, episode_return, first)
 
-    A no-op for the other methods.
-    """
-    if method == UCB:
-        first = True
-        for i in range(m):
-            first = first and memory[M_AGREE + 2 * m + i] == 0.0
-            # Discounted UCB (Garivier & Moulines 2011): old episodes fade, as the learners improve.
-            memory[M_AGREE + m + i] *= params[W_UCB_DISCOUNT]
-            memory[M_AGREE + 2 * m + i] *= params[W_UCB_DISCOUNT]
-        record_leader_return(memory, m, episode_return, first)
-        return
-    if method == ESBAS or method == BALANCING:
-        record_leader_return(memory, m, episode_return, memory[M_EPISODES] == 0.0)
-        memory[M_EPISODES] += 1.0
-        if method == BALANCING:
-            balancing_test(params, memory, m, int(memory[M_AGREE + 3 * m]))
-        return
-    if method == RETURN_CREDIT or method == RETURN_OVERLAP:
-        return_estimates(params, memory, episode_return, m)
-        memory[M_EPISODES] += 1.0
-        min_max_weights(params[W_MIN], weights, memory, m)
-        if method == RETURN_OVERLAP:
-            overlap_weights(params[W_CREDIT_Z], weights, memory, m)
-        return
-    if method != PERFORMANCE:
-        return
+
+@kernel(inline='always')
+def esbas_end(params, memory, episode_return, m):
+    """``esbas``: the leader's return; one more episode."""
+    record_leader_return(memory, m, episode_return, memory[M_EPISODES] == 0.0)
+    memory[M_EPISODES] += 1.0
+
+
+@kernel(inline='always')
+def balancing_end(params, memory, episode_return, m):
+    """``balancing``: the leader's return and one more episode (as :func:`esbas_end`), then its bound's test."""
+    esbas_end(params, memory, episode_return, m)
+    balancing_test(params, memory, m, int(memory[M_AGREE + 3 * m]))
+
+
+@kernel(inline='always')
+def return_credit_end(params, weights, memory, episode_return, m):
+    """``return_credit``: the episode's estimates (:func:`return_estimates`), then min-max scaled weights."""
+    return_estimates(params, memory, episode_return, m)
+    memory[M_EPISODES] += 1.0
+    min_max_weights(params[W_MIN], weights, memory, m)
+
+
+@kernel(inline='always')
+def return_overlap_end(params, weights, memory, episode_return, m):
+    """``return_overlap``: :func:`return_credit_end`'s weights, gated by :func:`overlap_weights`."""
+    return_credit_end(params, weights, memory, episode_return, m)
+    overlap_weights(params[W_CREDIT_Z], weights, memory, m)
+
+
+@kernel(inline='always')
+def performance_end(params, weights, memory, episode_return, m):
+    """``performance``: the episode's credit ``η f_i (G − Ḡ) / max(|Ḡ|, 1)`` (module docstring); Ḡ moves."""
     steps = memory[M_STEPS]
     if memory[M_EPISODES] == 0.0:
         memory[M_MEAN_RETURN] = episode_return  # the first episode only sets the baseline
@@ -633,3 +637,112 @@ class WeightSpec:
                            self.hedge_rate, self.ucb_c, self.ucb_discount, self.first_epoch, self.balance_d,
                            self.balance_delta, self.credit_discount, self.credit_z])
         return WEIGHT_METHODS[self.method].code, params, initial, starts, stage_weights
+
+
+# -- the methods' registration, and the dispatchers -----------------------------------------------------
+
+#: The arguments each hook's kernel may read (a method's registration names the ones each kernel reads).
+UPDATE_ARGUMENTS = "params, weights, votes, action, reward, memory, m"  # every step, after the reward
+RECORD_ARGUMENTS = "memory, i, m, delta"  # every learner's TD error δ_i, as it updates
+LEARN_ARGUMENTS = "params, weights, memory, m"  # every step, after every learner updated
+BEGIN_ARGUMENTS = "params, weights, memory, m"  # every episode's start
+END_ARGUMENTS = "params, weights, memory, episode_return, m"  # every episode's end
+_COUNT = (count_agreements, "votes, action, memory, m")
+_BEGIN = BEGIN_ARGUMENTS
+_END = END_ARGUMENTS
+_LEADER_END = "params, memory, episode_return, m"
+
+WEIGHT_KERNELS = CodeTable("weights", "weight method", hooks=("update", "record", "learn", "begin", "end"))
+"""The weight methods' kernels by code and hook, filled from :data:`WEIGHT_METHODS`."""
+
+WEIGHT_METHODS: dict[str, WeightMethodInfo] = {
+    "fixed": WeightMethodInfo(FIXED, "the initial weights, never changed (all 1: the unweighted rules)", ("initial",),
+                             True, base=True),
+    "accumulative": WeightMethodInfo(ACCUMULATIVE, "w_i += 1 when learner i is selected, §3.4.2", ("initial",), True,
+                                     update=(accumulative_step, "weights, votes, action, m"), base=True),
+    # With one learner the penalty δ/(m − 1) is 0: its weight only grows.
+    "hill_climber": WeightMethodInfo(HILL_CLIMBER, "w_i += δ when selected, −= δ/(m − 1) otherwise, §3.4.2",
+                                     ("delta", "initial"), True,
+                                     update=(hill_climber_step, "params, weights, votes, action, m"), base=True),
+    "performance": WeightMethodInfo(PERFORMANCE, "per-episode credit from the return to the learners that agreed, "
+                                    "§3.4.2", ("eta", "baseline_rate", "min_weight", "initial"), False,
+                                    update=_COUNT, end=(performance_end, _END)),
+    # staged's weights are set by amrls.ensemble.core.begin_episode (staged_weights), which reads the stages.
+    "staged": WeightMethodInfo(STAGED, "weights set by episode from a table of stages, §5.1.2", ("initial", "stages"),
+                               False, base=True),
+    "reward_credit": WeightMethodInfo(REWARD_CREDIT, "discounted mean reward of the steps a learner agreed on, "
+                                      "min-max scaled, §3.4.2", ("discount", "min_weight"), True,
+                                      update=(reward_credit, "params, weights, votes, action, reward, memory, m")),
+    "hedge": WeightMethodInfo(HEDGE, "exponential weights over each learner's own TD error (Hedge)",
+                              ("hedge_rate", "min_weight", "initial"), True,
+                              record=(hedge_record, "memory, i, m, delta"), learn=(hedge_learn, "params, weights, memory, m")),
+    "ucb": WeightMethodInfo(UCB, "UCB1 bandit over episode returns picks the leading learner per episode",
+                            ("ucb_c", "ucb_discount"), True, begin=(ucb_begin, _BEGIN), end=(ucb_end, _LEADER_END)),
+    "esbas": WeightMethodInfo(ESBAS, "ESBAS: a UCB1 bandit over episode returns, reset at epochs of doubling length, "
+                              "picks the leading learner per episode", ("ucb_c", "first_epoch"), True,
+                              begin=(esbas_begin, _BEGIN), end=(esbas_end, _LEADER_END)),
+    "balancing": WeightMethodInfo(BALANCING, "regret balancing: the learner with the smallest candidate regret bound "
+                                  "leads the episode; bounds double when returns refute them",
+                                  ("balance_d", "balance_delta"), True,
+                                  begin=(balancing_begin, _BEGIN), end=(balancing_end, _LEADER_END)),
+    "return_credit": WeightMethodInfo(RETURN_CREDIT, "discounted mean return of the episodes a learner agreed in "
+                                      "(weighted by its agreement share), min-max scaled",
+                                      ("credit_discount", "min_weight", "initial"), True,
+                                      update=_COUNT, end=(return_credit_end, _END)),
+    "return_overlap": WeightMethodInfo(RETURN_OVERLAP, "return_credit's weights, 0 for the learners whose return "
+                                       "estimate's confidence interval lies below the leader's",
+                                       ("credit_discount", "credit_z", "min_weight", "initial"), True,
+                                       update=_COUNT, end=(return_overlap_end, _END)),
+}
+for _info in WEIGHT_METHODS.values():
+    WEIGHT_KERNELS.register(_info.code, update=_info.update, record=_info.record, learn=_info.learn,
+                            begin=_info.begin, end=_info.end)
+del _info
+#: The codes the ensemble's default kernels compile (amrls.ensemble.core.kernel_set).
+BASE_WEIGHT_CODES = {info.code for info in WEIGHT_METHODS.values() if info.base}
+#: Every registered method: what the standalone entry points below compile.
+ALL_WEIGHTS = KernelSet({"weights": WEIGHT_KERNELS.codes()}, "every weight method")
+
+update_weights_in = WEIGHT_KERNELS.dispatcher("update_weights_in", UPDATE_ARGUMENTS, "update")
+record_td_error_in = WEIGHT_KERNELS.dispatcher("record_td_error_in", RECORD_ARGUMENTS, "record")
+learn_weights_in = WEIGHT_KERNELS.dispatcher("learn_weights_in", LEARN_ARGUMENTS, "learn")
+begin_weights_in = WEIGHT_KERNELS.dispatcher("begin_weights_in", BEGIN_ARGUMENTS, "begin")
+end_weights_in = WEIGHT_KERNELS.dispatcher("end_weights_in", END_ARGUMENTS, "end")
+
+
+@kernel(inline='always')
+def update_weights(method, params, weights, votes, action, reward, memory, m):
+    """One step of weight learning after the ensemble executed ``action`` and earned ``reward``.
+
+    ``memory`` (see :func:`memory_size`) collects the per-episode agreement counts that
+    :func:`end_episode_weights` spends. This and the four entry points below compile every method; the
+    ensemble's kernels call the ``*_in`` dispatchers, which compile only its own.
+    """
+    update_weights_in(ALL_WEIGHTS, method, params, weights, votes, action, reward, memory, m)
+
+
+@kernel(inline='always')
+def record_td_error(method, memory, i, m, delta):
+    """Keep learner i's TD error δ_i of this step for :func:`learn_weights` (hedge only)."""
+    record_td_error_in(ALL_WEIGHTS, method, memory, i, m, delta)
+
+
+@kernel(inline='always')
+def learn_weights(method, params, weights, memory, m):
+    """After every learner updated: Hedge's exponential-weights step (:func:`hedge_learn`); a no-op otherwise."""
+    learn_weights_in(ALL_WEIGHTS, method, params, weights, memory, m)
+
+
+@kernel
+def begin_episode_weights(method, params, weights, memory, m):
+    """``ucb``, ``esbas``, ``balancing``: choose this episode's leader and give it all the weight (a no-op for
+    the other methods; ``staged`` is :func:`staged_weights`)."""
+    begin_weights_in(ALL_WEIGHTS, method, params, weights, memory, m)
+
+
+@kernel
+def end_episode_weights(method, params, weights, memory, episode_return, m):
+    """The performance method's per-episode credit; ucb's, esbas' and balancing's record of the leader's
+    return (balancing: then its test); the return methods' estimates and weights (module docstring).
+    A no-op for the other methods."""
+    end_weights_in(ALL_WEIGHTS, method, params, weights, memory, episode_return, m)
