@@ -16,7 +16,6 @@ import os
 import shutil
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numba
@@ -134,7 +133,9 @@ def frozen(rule):  # reads the table as a global array, which numba freezes into
     return NEEDS_PROBABILITIES[rule]
 
 compiled = EnsembleSpec((LearnerSpec("sarsa"),), rule="bc").compile()
-print(typed(compiled), sum(typed.stats.cache_hits.values()), frozen(compiled.rule), sum(frozen.stats.cache_hits.values()))
+answers = typed(compiled), frozen(compiled.rule)
+hits = [sum(function.stats.cache_hits.values()) for function in (typed, frozen)]
+print(answers[0], hits[0], answers[1], hits[1])
 """
 
 

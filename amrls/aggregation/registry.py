@@ -182,7 +182,8 @@ def _predicate(attribute: str) -> dict:
 
 lone_vote_decides_in = _r.RULE_KERNELS.dispatcher("lone_vote_decides_in", "", table=_predicate("lone_vote_decides"))
 """``lone_vote_decides_in(kernels, rule)``: :attr:`RuleInfo.lone_vote_decides` of rule code ``rule``, compiled."""
-needs_probabilities_in = _r.RULE_KERNELS.dispatcher("needs_probabilities_in", "", table=_predicate("needs_probabilities"))
+needs_probabilities_in = _r.RULE_KERNELS.dispatcher("needs_probabilities_in", "",
+                                                    table=_predicate("needs_probabilities"))
 """``needs_probabilities_in(kernels, rule)``: :attr:`RuleInfo.needs_probabilities` of rule code ``rule``, compiled."""
 
 

@@ -28,15 +28,14 @@ recompile.
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
-import numpy as np
-from numba import njit
-
 import functools
 import hashlib
 import sys
 from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
 
 from amrls.aggregation import registry as rule_registry
 from amrls.aggregation.registry import lone_vote_decides_in, needs_probabilities_in

@@ -338,25 +338,8 @@ ALL_LEARNERS = None
 
 
 @kernel(inline='always')
-def td_update(
-    learner,
-    int_params,
-    float_params,
-    W,
-    rho,
-    trace_slot,
-    trace_value,
-    trace_count,
-    pos,
-    features_t,
-    n_active_t,
-    a_t,
-    r_t1,
-    values_t1,
-    a_t1,
-    terminal,
-    n_actions,
-):
+def td_update(learner, int_params, float_params, W, rho, trace_slot, trace_value, trace_count, pos, features_t,
+              n_active_t, a_t, r_t1, values_t1, a_t1, terminal, n_actions):
     """One TD(λ) update of learner ``learner`` for the transition (s_t, a_t, r_t1, s_t1, a_t1), any algorithm.
 
     The kernel of the algorithm ``int_params[I_ALGORITHM]``: :func:`linear_td_update`, or for

@@ -65,7 +65,7 @@ follows is a one-time cost, the on-disk cache makes later runs load the machine 
 with an estimate (:func:`compile_estimate`)."""
 
 COMPILE_CPU = {
-    "amrls.runner.maze._run_one": ("the maze loop", 30.0),
+    "amrls.runner.maze._run_one": ("the maze loop", 22.0),
     "amrls.runner.control._run_one": ("the control loop", 18.0),
     "amrls.runner.pursuit._run_batch": ("the pursuit loop", 35.0),
     "amrls.ensemble.core._agent_": ("the agent's step", 35.0),
@@ -73,10 +73,12 @@ COMPILE_CPU = {
 }
 """What the first compile of one of the package's loops (module.function, or a prefix of it) goes on to compile,
 and the CPU seconds that took with an empty cache on the project's 2-core machine, shared (``python
-benchmarks/cold_start.py`` and ``amrls compile``, docs/performance.md: the maze loop 32 s, the agent's step 35 s,
-the control loop 16 s for the cart-pole, pursuit 36 s and GARL 15 s; the last two before the compile moved to a
-fresh thread, which saved the maze 20–30 %). A loop compiles the whole step of every learner, rule and weight
-method, once for every ensemble; the control loop once per task. Other compiles (the random streams, small
+benchmarks/cold_start.py`` and ``amrls compile``, docs/performance.md: the maze loop 18.5–23 s for the README's
+first command with the base kernel set, the agent's step 35 s, the control loop 16 s for the cart-pole, pursuit
+36 s and GARL 15 s; those four measured before the base kernel set, the last two also before the compile moved to
+a fresh thread, which saved the maze 20–30 %). A loop compiles the step of its ensemble's kernel set
+(``amrls.ensemble.core.kernel_set``: the base rules, learners and weight methods, or all of them), once per
+kernel set; the control loop once per task. Other compiles (the random streams, small
 helpers) take about a second each and announce nothing."""
 
 
@@ -448,8 +450,8 @@ class CodeTable:
         ``table`` (code -> ``(kernel, reads)`` or ``None``) replaces the registered one (the rules'
         compile-time properties); it is read when a dispatcher is first built for a set of codes (at
         compile time), so registrations made after this call count. Compiled, the dispatcher is an
-        ``overload`` built for the codes of the KernelSet's type, a function of its own (numba does not
-        inline it; LLVM does); with ``NUMBA_DISABLE_JIT=1`` the same generated function runs as Python.
+        ``overload`` built for the codes of the KernelSet's type, a function of its own that LLVM inlines
+        (``forceinline``; numba does not, see below); with ``NUMBA_DISABLE_JIT=1`` the same generated function runs as Python.
         """
         params = ", ".join(p.strip() for p in params.split(",") if p.strip())
         built = {}
@@ -468,11 +470,12 @@ class CodeTable:
         stub = namespace[name]
         stub.__doc__ = f"Run the {self.what}'s {hook} of ``code`` (one of ``kernels``' {self.family} codes)."
         if not JIT_DISABLED:
-            # Not inlined by numba: an inlined overload makes numba run its dead-code elimination over the
-            # caller, whose alias analysis misses arrays reached through a NamedTuple built in the caller
-            # (the pursuit loop's per-predator state) and drops stores to them. Compiled as a function of its
-            # own with the kernels' settings, it is small enough for LLVM to inline into the caller.
-            overload(stub, inline="never", jit_options=dict(_nrt=False, error_model="numpy"))(namespace["typer"])
+            # Inlined by LLVM (forceinline: its machine code is the caller's, as an inlined kernel's), not by
+            # numba: a numba-inlined overload makes numba run its dead-code elimination over the caller, whose
+            # alias analysis misses arrays reached through a NamedTuple built in the caller (the pursuit loop's
+            # per-predator state) and drops stores to them (the records changed).
+            overload(stub, inline="never", jit_options=dict(_nrt=False, error_model="numpy", forceinline=True))(
+                namespace["typer"])
         return stub
 
     def _generate(self, name, params, codes, table):
@@ -492,7 +495,8 @@ class CodeTable:
             else:
                 namespace[f"_kernel{k}"] = entry[0]
                 lines.append(f"        return _kernel{k}({entry[1]})")
-        lines.append(f"    raise ValueError(\"amrls: a {self.what} code the ensemble's kernels were not compiled for \"")
+        lines.append(f"    raise ValueError(\"amrls: a {self.what} code the ensemble's kernels were not \"")
+        lines.append("                     \"compiled for \"")
         lines.append("                     \"(make the CompiledEnsemble with EnsembleSpec.compile())\")")
         exec("\n".join(lines), namespace)  # noqa: S102  (generated from the registered table)
         return namespace[name]
