@@ -70,7 +70,7 @@ def test_the_kernel_set_is_the_base_codes_or_all_and_part_of_the_numba_type():
     base = EnsembleSpec((SARSA,) * 2, rule="wbc").compile().kernels
     assert EnsembleSpec((LearnerSpec("q_lambda", lam=0.5),), rule="mv",
                         weights=WeightSpec("hill_climber")).compile().kernels == base
-    assert r.INSTANT_RUNOFF not in base.codes("rule") and lk.BARTO_AC not in base.codes("learner")
+    assert r.INSTANT_RUNOFF not in base.codes("rule") and lk.R_LEARNING not in base.codes("learner")
     for extra in (EnsembleSpec((SARSA,), rule="wirv"), EnsembleSpec((LearnerSpec("r_learning"),)),
                   EnsembleSpec((SARSA,), weights=WeightSpec("hedge"))):
         full = extra.compile().kernels

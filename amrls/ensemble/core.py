@@ -129,12 +129,12 @@ def kernel_set(rule: int, algorithms, weight_method: int) -> KernelSet:
     """The codes an ensemble's kernels compile: the base codes of every family, or every code of all of them.
 
     Base (the registries' ``base`` flags): the rules AP, MP, MV, PV, BC, QV with their weighted forms,
-    the SARSA, Q and AC learners (one-step and λ), and the fixed, accumulative, hill-climber and staged
-    weights — the dissertation's maze, what the README's first command runs. An ensemble that uses
-    anything else compiles every code. Two variants at most, so that a process running many specs
-    compiles each loop at most twice (one kernel per spec would compile the maze loop five times for
-    Tables 5.1–5.3), while the common loop leaves out the heaviest kernels (instant runoff, the bandit
-    weight methods, Barto's ASE/ACE) that it never runs.
+    the SARSA, Q, AC and Barto-AC learners (one-step and λ), and the fixed, accumulative, hill-climber
+    and staged weights — the dissertation's maze (the README's first command) and the README's other
+    examples. An ensemble that uses anything else compiles every code. Two variants at most, so that a
+    process running many specs compiles each loop at most twice (one kernel per spec would compile the
+    maze loop five times for Tables 5.1–5.3), while the common loop leaves out the heaviest kernels
+    (instant runoff, the bandit weight methods) that it never runs.
     """
     base = {"rule": rule_registry.BASE_RULE_CODES, "learner": learner_registry.BASE_LEARNER_CODES,
             "weights": weight_registry.BASE_WEIGHT_CODES}

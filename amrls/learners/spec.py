@@ -116,7 +116,7 @@ ALGORITHMS: dict[str, AlgorithmInfo] = {
                               _reads(*_LAMBDA, "beta", "lam_critic", without=("traces",)),
                               default_policy=("boltzmann", 1.0), alpha_max=math.inf, traces=("accumulating",),
                               n_actions=k.BARTO_N_ACTIONS, aliases=("barto", "ase_ace", "ase/ace"),
-                              kernel=k.barto_ac_update, base=False,
+                              kernel=k.barto_ac_update,
                               reads="learner, float_params, W, trace_slot, trace_value, trace_count, pos, features_t, "
                                     "n_active_t, a_t, r_t1, values_t1, terminal, n_actions"),
 }

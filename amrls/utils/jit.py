@@ -68,15 +68,15 @@ COMPILE_CPU = {
     "amrls.runner.maze._run_one": ("the maze loop", 22.0),
     "amrls.runner.control._run_one": ("the control loop", 18.0),
     "amrls.runner.pursuit._run_batch": ("the pursuit loop", 35.0),
-    "amrls.ensemble.core._agent_": ("the agent's step", 35.0),
+    "amrls.ensemble.core._agent_": ("the agent's step", 20.0),
     "amrls.evolution.evaluate._evaluate": ("the GARL evaluator", 15.0),
 }
 """What the first compile of one of the package's loops (module.function, or a prefix of it) goes on to compile,
 and the CPU seconds that took with an empty cache on the project's 2-core machine, shared (``python
-benchmarks/cold_start.py`` and ``amrls compile``, docs/performance.md: the maze loop 18.5–23 s for the README's
-first command with the base kernel set, the agent's step 35 s, the control loop 16 s for the cart-pole, pursuit
-36 s and GARL 15 s; those four measured before the base kernel set, the last two also before the compile moved to
-a fresh thread, which saved the maze 20–30 %). A loop compiles the step of its ensemble's kernel set
+benchmarks/cold_start.py`` and ``amrls compile``, docs/performance.md: with the base kernel set, the maze loop
+17–20 s for the README's first command, the agent's step 19 s for its first snippet, the control loop 17 s for
+the cart-pole; before it, pursuit 36 s and GARL 15 s, those two also before the compile moved to a fresh thread,
+which saved the maze 20–30 %). A loop compiles the step of its ensemble's kernel set
 (``amrls.ensemble.core.kernel_set``: the base rules, learners and weight methods, or all of them), once per
 kernel set; the control loop once per task. Other compiles (the random streams, small
 helpers) take about a second each and announce nothing."""
