@@ -138,7 +138,7 @@ def _random_extreme(scores, mask, n, rng, lowest):
 
 
 @kernel
-def instant_runoff(values, votes, weights, m, n, rng, scores, work):
+def instant_runoff(values, votes, weights, m, n, rng, scores, work):  # noqa: C901  (one compiled kernel: the rounds of §2.3.2's runoff)
     """Instant runoff voting (§2.3.2 item 6).
 
     Each learner votes for its preferred action still in the race (its own

@@ -483,7 +483,7 @@ class MazeLayout:
 
     # ------------------------------------------------------------ parsing
     @classmethod
-    def from_text(cls, text: str, name: str = "maze") -> "MazeLayout":
+    def from_text(cls, text: str, name: str = "maze") -> "MazeLayout":  # noqa: C901  (one parser: a check per line of the file)
         """Parse an ASCII map (format in the module docstring).
 
         Raises

@@ -357,7 +357,7 @@ def generation_rng(seed: int, stream: int, generation: int) -> np.random.Generat
     return np.random.default_rng([int(seed), int(stream), int(generation)])
 
 
-def garl(landscape, kind, config: GARLConfig = GARLConfig(), *, seed: int = 0, stream: int = 0,
+def garl(landscape, kind, config: GARLConfig = GARLConfig(), *, seed: int = 0, stream: int = 0,  # noqa: C901  (§4.1's loop, read top to bottom)
          progress: Callable[[int, float, float, int], None] | None = None) -> GARLResult:
     """Run the improved GARL of §4.1.1 (module docstring) with policies of ``kind`` (``"ebp"``, ``"lcbp"``,
     ``"pcbp"``) on ``landscape`` (a :class:`TaskLandscape`, a :class:`GymLandscape`, or a task name).

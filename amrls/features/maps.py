@@ -181,7 +181,7 @@ class FeatureMap:
     offsets: str | None = None
     states: tuple[tuple[float, ...], ...] | None = None
 
-    def __post_init__(self) -> None:
+    def __post_init__(self) -> None:  # noqa: C901  (a list of checks, one per kind)
         kind = resolve_kind(self.kind)
         object.__setattr__(self, "kind", kind)
         params = FEATURE_KINDS[kind].params
@@ -601,7 +601,7 @@ def _declared(values: np.ndarray) -> np.ndarray:
     return values.astype(np.float64)
 
 
-def feature_map_for_box(space, kind: str, **params) -> FeatureMap:
+def feature_map_for_box(space, kind: str, **params) -> FeatureMap:  # noqa: C901  (a list of checks, one per kind)
     """A feature map over a Gymnasium observation space.
 
     ``space`` is a 1-D ``gymnasium.spaces.Box`` (or a ``Discrete`` space for

@@ -219,7 +219,7 @@ def barto_ac_update(
 
 
 @kernel(inline='always')
-def linear_td_update(
+def linear_td_update(  # noqa: C901  (one compiled kernel: the TD updates share the trace loop)
     learner,
     int_params,
     float_params,

@@ -181,7 +181,7 @@ def _observe(p, now, pred_x, pred_y, prey_x, prey_y, width, height, depth, codin
 
 
 @kernel
-def _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture_reward, max_steps, random_policy,
+def _run_one(width, height, depth, coding, walk_in_capture, move_reward, capture_reward, max_steps, random_policy,  # noqa: C901  (one compiled run: the step loop stays in registers)
              random_when_unseen, views, offsets, ensemble, state, buffers, env_rng, pred_x, pred_y, prey_x, prey_y,
              actions, next_actions, rewards, totals, out_steps, out_return, out_captured):
     """One run: every episode of the pursuit domain; all buffers belong to this run alone.
