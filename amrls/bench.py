@@ -29,7 +29,7 @@ from amrls.learners import LearnerSpec
 from amrls.exploration import ExplorationSpec
 from amrls.features.maps import FeatureMap
 from amrls.runner.control import run_control
-from amrls.runner.maze import run_maze
+from amrls.runner.control import run_maze
 from amrls.utils.clock import Rates, measure_rates
 from amrls.weights import WeightSpec
 

@@ -23,7 +23,7 @@ def _spec():
 
 def _maze():
     from amrls.envs.maze import load_maze
-    from amrls.runner.maze import run_maze
+    from amrls.runner.control import run_maze
 
     run_maze(_spec(), load_maze("amrls10x10"), runs=1, episodes=1, max_steps=5, jobs=1)
 

@@ -1,7 +1,7 @@
 """Fingerprints of the records: prove that a refactor keeps every record bit-identical.
 
 A fixed list of small configurations is run through the library's public entry
-points — ``amrls.runner.maze.run_maze``, ``amrls.runner.control.run_control``,
+points — ``amrls.runner.control.run_maze`` and ``run_control``,
 ``amrls.runner.pursuit.run_pursuit`` / ``run_random_pursuit``, and the
 step-at-a-time ``amrls.ensemble.AMRLSAgent`` driven by ``amrls.training.train``
 and ``evaluate`` on the Gymnasium ids ``amrls/Maze-v0``, ``amrls/CartPole-v0``
@@ -103,7 +103,7 @@ from amrls.exploration import ExplorationSpec
 from amrls.features.maps import FeatureMap
 from amrls.learners import LearnerSpec
 from amrls.runner.control import run_control
-from amrls.runner.maze import run_maze
+from amrls.runner.control import run_maze
 from amrls.runner.pursuit import run_pursuit, run_random_pursuit
 from amrls.training import evaluate, make_agent, train
 from amrls.weights import WeightSpec

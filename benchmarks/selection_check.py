@@ -19,7 +19,7 @@ from amrls.envs.maze import load_maze
 from amrls.experiments import maze as mz
 from amrls.experiments import mountain_car as mc
 from amrls.runner.control import run_control
-from amrls.runner.maze import run_maze
+from amrls.runner.control import run_maze
 from amrls.weights import WeightSpec
 
 EPISODES = 100

@@ -16,7 +16,7 @@ from amrls import EnsembleSpec, ExplorationSpec, LearnerSpec
 from amrls.envs.maze import load_maze
 from amrls.features.maps import FeatureMap
 from amrls.runner.control import run_control
-from amrls.runner.maze import run_maze
+from amrls.runner.control import run_maze
 from amrls.runner.pursuit import run_pursuit, run_random_pursuit
 
 

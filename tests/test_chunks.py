@@ -23,7 +23,7 @@ from amrls.experiments.base import Study, run_conditions
 from amrls.experiments.chunks import ChunkFailed, ChunkReport, ChunkStore, plan_chunks
 from amrls.features.maps import FeatureMap
 from amrls.runner.control import run_control
-from amrls.runner.maze import run_maze
+from amrls.runner.control import run_maze
 from amrls.runner.pursuit import run_pursuit, run_random_pursuit
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,7 +14,7 @@ import pytest
 from amrls.experiments import EXPERIMENTS, SECTIONS, STUDIES, STUDY_SIZES, reproduce, resolve_ids, studies_for
 from amrls.experiments import maze as maze_section
 from amrls.experiments.base import RUN_CHUNK, condition_stream, run_conditions
-from amrls.runner.maze import run_maze
+from amrls.runner.control import run_maze
 
 ALL_IDS = ["table-5.1", "table-5.2", "table-5.3", "figure-5.2", "figure-5.3", "figure-5.4"]
 EPISODES = {"maze-lambda": 100, "maze-noise": 100, "maze-algorithms": 300}

@@ -13,7 +13,7 @@ from amrls import EnsembleSpec, LearnerSpec
 from amrls.experiments import EXPERIMENTS, STUDIES, league, maze, resolve_ids
 from amrls.experiments.base import write_outputs
 from amrls.exploration import ExplorationSpec
-from amrls.runner.maze import run_maze
+from amrls.runner.control import run_maze
 from amrls.weights import WeightSpec
 
 

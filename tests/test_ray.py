@@ -20,7 +20,7 @@ from amrls.experiments import STUDIES, reproduce  # noqa: E402
 from amrls.experiments import cartpole  # noqa: E402
 from amrls.experiments.base import run_conditions  # noqa: E402
 from amrls.experiments.chunks import ChunkFailed, ChunkReport, RayBackend  # noqa: E402
-from amrls.runner.maze import run_maze  # noqa: E402
+from amrls.runner.control import run_maze  # noqa: E402
 
 from test_chunks import (SPEC, _fails_at_run_3, assert_same_outputs, assert_same_records, resumed_count,  # noqa: E402
                          run_driver)

@@ -11,7 +11,7 @@ from amrls.ensemble import EnsembleSpec
 from amrls.envs.maze import load_maze
 from amrls.learners import LearnerSpec
 from amrls.runner.control import ControlRecords
-from amrls.runner.maze import MazeRecords, run_maze
+from amrls.runner.control import MazeRecords, run_maze
 from amrls.runner.pursuit import PursuitRecords, pursuit_layout
 from amrls.envs.pursuit import PursuitConfig
 from amrls.runner.records import concatenate_records

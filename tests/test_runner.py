@@ -27,7 +27,7 @@ from amrls.experiments.maze import (
     sarsa,
 )
 from amrls.learners import LearnerSpec
-from amrls.runner.maze import MazeRecords, run_maze
+from amrls.runner.control import MazeRecords, run_maze
 from amrls.weights import WeightSpec
 
 SHORTEST = 20  # BFS shortest path of amrls10x10, start cell 1 -> goal cell 100

@@ -17,7 +17,7 @@ from amrls.experiments import store
 from amrls.experiments.base import Study
 from amrls.features.maps import FeatureMap
 from amrls.runner.control import run_control
-from amrls.runner.maze import run_maze
+from amrls.runner.control import run_maze
 from amrls.runner.pursuit import run_pursuit, run_random_pursuit
 
 SPEC = EnsembleSpec((LearnerSpec("sarsa_lambda", alpha=0.5, lam=0.5),), rule="wmv",

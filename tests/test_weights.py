@@ -320,7 +320,7 @@ def test_new_methods_run_in_the_compiled_maze_loop(method):
     # The kernels as the runners call them (ensemble_reward / ensemble_learn / begin_ and end_episode).
     from amrls import EnsembleSpec, LearnerSpec
     from amrls.envs.maze import load_maze
-    from amrls.runner.maze import run_maze
+    from amrls.runner.control import run_maze
 
     learners = tuple(LearnerSpec("q_lambda", alpha=0.5, lam=lam) for lam in (0.0, 0.5, 0.9))
     spec = EnsembleSpec(learners, rule="wmv", weights=WeightSpec(method, hedge_rate=0.05))
@@ -347,7 +347,7 @@ def test_hedge_leaves_a_lone_learners_weight_alone():
     from amrls.ensemble import EnsembleSpec
     from amrls.envs.maze import load_maze
     from amrls.learners import LearnerSpec
-    from amrls.runner.maze import run_maze
+    from amrls.runner.control import run_maze
     from amrls.weights import WeightSpec
 
     maze = load_maze("amrls10x10")

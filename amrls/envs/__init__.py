@@ -47,11 +47,11 @@ from amrls.envs.pursuit import (
     random_baseline,
     relative_state,
 )
-from amrls.envs import altitude, cartpole, mountain_car, pitch, slippery_grid
+from amrls.envs import altitude, cartpole, maze_task, mountain_car, pitch, slippery_grid
 from amrls.envs.protocol import TASKS, Task, TaskInfo, check_task, get_task, register_task
 
 # The control tasks of the compiled loop and of TaskEnv (amrls.envs.protocol): one line a task.
-for _task_module in (cartpole, mountain_car, pitch, altitude, slippery_grid):
+for _task_module in (cartpole, mountain_car, pitch, altitude, slippery_grid, maze_task):
     register_task(_task_module)
 
 from amrls.envs.classic_gym import CartPoleEnv, MountainCarEnv, TaskEnv  # noqa: E402 (after the registrations)

@@ -35,6 +35,15 @@ learned with when none is given. Optional:
     the observation is one cell number ``0 .. n − 1`` (``OBS_SIZE = 1``): a
     discrete observation space, learned with ``FeatureMap.tabular(n)``, and a
     Gymnasium ``Discrete(n)`` in :class:`~amrls.envs.classic_gym.TaskEnv`.
+``episode_start(params, rng, episode)``
+    a compiled event at the start of every episode (numbered from 0), before
+    the learners' own start and the task's ``initial``: it may draw from
+    ``rng`` and change the array parameters named in ``RUN_ARRAYS`` (the
+    maze's noise obstacle of Fig. 5.3, :mod:`amrls.envs.maze_task`).
+``RUN_ARRAYS``
+    the names of array parameters a run changes (through ``episode_start``):
+    the control loop gives every run its own copy (:meth:`TaskInfo.run_task`),
+    so runs never see each other's changes and the task's defaults stay as given.
 ``initial_draws(params) -> int``
     the start reads exactly this many uniform numbers: then callers that hold
     their own numbers (Gymnasium's ``env.np_random`` in ``TaskEnv``) give them
@@ -131,6 +140,7 @@ __all__ = [
     "random_uniform",
     "register_task",
     "task_observe",
+    "task_episode_start",
     "task_reset",
     "task_sizes",
     "task_step",
@@ -144,12 +154,13 @@ PROTOCOL_ARGUMENTS = {
     "observation": ("params", "state", "obs"),
     "reward": ("params", "state", "action", "next_state"),
     "terminal": ("params", "state"),
+    "episode_start": ("params", "rng", "episode"),  # optional
 }
 """What the protocol passes each function, in order."""
 PROTOCOL_VALUES = ("NAME", "PARAMETERS", "STATE_SIZE", "OBS_SIZE", "N_ACTIONS", "ACTION_NAMES", "SUCCESS",
                    "observation_bounds", "default_features")
 """The plain Python names every task module exports."""
-OPTIONAL_NAMES = ("RANDOM_START", "observation_cells", "initial_draws")
+OPTIONAL_NAMES = ("RANDOM_START", "observation_cells", "initial_draws", "episode_start", "RUN_ARRAYS")
 """What a task module may export besides (module docstring)."""
 
 SUCCESS_KINDS = {
@@ -456,15 +467,24 @@ class TaskInfo:
         """The number of observation cells (``observation_cells``), or None for a continuous observation."""
         return int(self.module.observation_cells(task.params)) if self.discrete else None
 
-    def random_start_task(self, task: "Task") -> "Task":
-        """``task`` with its random start switched on; a task that declares none is a ``ValueError``."""
+    def random_start_task(self, task: "Task", value: float = 1.0) -> "Task":
+        """``task`` with its random start switched on (``value`` 0: off); a task that declares none is a
+        ``ValueError``."""
         if self.random_start is None:
             raise ValueError(f"task {self.name!r} has no random start (its module declares no RANDOM_START); "
                              "run it with random_start=False")
-        return task.with_params(**{self.random_start: 1.0})
+        return task.with_params(**{self.random_start: value})
 
     def default_features(self):
         return self.module.default_features()
+
+    def run_task(self, task: "Task") -> "Task":
+        """``task`` with fresh copies of the parameters a run changes (``RUN_ARRAYS``); ``task`` itself if none."""
+        names = getattr(self.module, "RUN_ARRAYS", ())
+        if not names:
+            return task
+        return Task(self.name, self.fingerprint, task.params._replace(**{k: getattr(task.params, k).copy()
+                                                                          for k in names}))
 
 
 class Task:
@@ -515,7 +535,7 @@ def structure_problems(module: pytypes.ModuleType) -> list[str]:  # noqa: C901  
                 for name in PROTOCOL_FUNCTIONS if not hasattr(module, name)]
     problems += [f"missing value {name}" for name in PROTOCOL_VALUES if not hasattr(module, name)]
     for name, expected in PROTOCOL_ARGUMENTS.items():
-        fn = getattr(module, name, None)
+        fn = getattr(module, name, None)  # a missing one is reported above (episode_start is optional)
         if fn is None:
             continue
         if not callable(fn):
@@ -545,6 +565,9 @@ def structure_problems(module: pytypes.ModuleType) -> list[str]:  # noqa: C901  
             random_start = getattr(module, "RANDOM_START", None)
             if random_start is not None and random_start not in parameters:
                 problems.append(f"RANDOM_START names {random_start!r}, which is not one of PARAMETERS")
+            for key in getattr(module, "RUN_ARRAYS", ()):
+                if not isinstance(parameters.get(key), np.ndarray):
+                    problems.append(f"RUN_ARRAYS names {key!r}, which is not an array parameter")
     if hasattr(module, "SUCCESS") and module.SUCCESS not in SUCCESS_KINDS:
         problems.append(f"SUCCESS must be one of {', '.join(SUCCESS_KINDS)}, got {module.SUCCESS!r}")
     for key in ("STATE_SIZE", "OBS_SIZE", "N_ACTIONS"):
@@ -687,6 +710,13 @@ def task_reset(task, rng, state, obs):
     fns["observation"](task.params, state, obs)
 
 
+def task_episode_start(task, rng, episode):
+    """The task's ``episode_start`` event (nothing for a task without one) at the start of episode ``episode``."""
+    fn = getattr(task.info.module, "episode_start", None)
+    if fn is not None:
+        fn(task.params, rng, episode)
+
+
 def task_observe(task, state, obs):
     """``observation``: what the agent sees in ``state`` into ``obs`` (a start state given, not drawn)."""
     task.info.functions["observation"](task.params, state, obs)
@@ -732,6 +762,19 @@ def _task_reset(task, rng, state, obs):
     def impl(task, rng, state, obs):
         initial(task.params, rng, state)
         observation(task.params, state, obs)
+
+    return impl
+
+
+@overload(task_episode_start, inline="always")
+def _task_episode_start(task, rng, episode):
+    _functions(task)
+    event = getattr(TASKS[task.task_name].module, "episode_start", None)
+    if event is None:
+        return lambda task, rng, episode: None
+
+    def impl(task, rng, episode):
+        event(task.params, rng, episode)
 
     return impl
 

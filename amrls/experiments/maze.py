@@ -43,7 +43,7 @@ from amrls.experiments.base import Experiment, Record, RunBatch, Study, mean_std
 from amrls.experiments.plotting import learning_curves
 from amrls.learners import LearnerSpec
 from amrls.exploration import ExplorationSpec
-from amrls.runner.maze import run_maze
+from amrls.runner.control import run_maze
 from amrls.weights import WeightSpec
 
 MAZE = "amrls10x10"

@@ -228,7 +228,7 @@ def sweep_study(sweep: Sweep, make_spec: Callable[[dict], Any]) -> Study:
     if sweep.task == "maze":
         from amrls.envs.maze import load_maze
         from amrls.experiments.maze import MAZE
-        from amrls.runner.maze import run_maze
+        from amrls.runner.control import run_maze
 
         maze = load_maze(MAZE)
         conditions = {label: partial(run_maze, spec, maze, episodes=sweep.episodes, max_steps=sweep.max_steps)

@@ -33,25 +33,11 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba import njit, prange
 
-from amrls.ensemble import (
-    AgentState,
-    EnsembleSpec,
-    allocate_buffers,
-    allocate_state,
-    run_state,
-    select_action,
-)
-from amrls.envs.protocol import Task, get_task, task_reset, task_step
-from amrls.exploration.rules import EPSILON_GREEDY
-from amrls.features.encoders import encode_learners
-from amrls.features.maps import FeatureMap, compile_feature_maps
-from amrls.runner.control import _run_one as _control_episodes
-from amrls.runner.control import task_feature_maps
-from amrls.runner.threads import numba_threads
-from amrls.utils.clock import thread_cpu_time
-from amrls.utils.jit import kernel
+from amrls.ensemble import AgentState, EnsembleSpec
+from amrls.envs.protocol import Task, get_task
+from amrls.features.maps import FeatureMap
+from amrls.runner.control import run_control, run_greedy
 from amrls.utils.rng import make_states
 from amrls.weights.online import WeightSpec, memory_size
 
@@ -131,66 +117,6 @@ class TabularMDP:
     def features(self) -> FeatureMap:
         """The table over its states."""
         return FeatureMap.tabular(self.n_states)
-
-
-# --------------------------------------------------------------------------- control tasks
-
-
-@njit(cache=True, parallel=True)
-def _control_budget_batch(task, state_size, obs_size, n_actions, first_episode, budget, episode_cap,
-                          features, ensemble, state, out_steps, out_return, out_terminated, out_episodes, out_cpu):
-    """The control loop's episodes (:func:`amrls.runner.control._run_one`, one at a time) until each run has used
-    ``budget`` steps."""
-    m = ensemble.int_params.shape[0]
-    max_active = features.n_active.max()
-    for r in prange(state.W.shape[0]):
-        t0 = thread_cpu_time()
-        buffers = allocate_buffers(m, n_actions, max_active)
-        run = run_state(state, r)
-        states, obs = np.zeros((2, state_size)), np.zeros(obs_size)
-        used = 0
-        k = 0
-        while k < out_steps.shape[1] and used < budget:
-            _control_episodes(task, first_episode + k, 1, episode_cap, 0, features, ensemble, run, buffers, states,
-                              obs, out_steps[r, k:k + 1], out_return[r, k:k + 1], out_terminated[r, k:k + 1])
-            used += out_steps[r, k]
-            k += 1
-        out_episodes[r] = k
-        out_cpu[r] = thread_cpu_time() - t0
-
-
-@kernel
-def _control_greedy(task, episodes, episode_cap, feature_maps, ensemble, state, buffers, states, obs, out):
-    """``out[0]`` the mean return, ``out[1]`` the mean steps of ``episodes`` exploration-free episodes without
-    learning, each at most ``episode_cap`` steps (``state.rng``: the evaluation's stream)."""
-    n_actions = buffers.values.shape[2] - 1
-    total = 0.0
-    length = 0.0
-    for _ in range(episodes):
-        cur = 0
-        task_reset(task, state.rng, states[cur], obs)
-        for steps in range(episode_cap):
-            encode_learners(feature_maps, obs, buffers.features[0], buffers.counts[0])
-            a = select_action(ensemble, state, buffers, 0, EPSILON_GREEDY, 0.0, n_actions)
-            reward, terminated = task_step(task, states[cur], a, states[1 - cur], obs, state.rng)
-            cur = 1 - cur
-            total += reward
-            length += 1.0
-            if terminated:
-                break
-    out[0] = total / episodes
-    out[1] = length / episodes
-
-
-@njit(cache=True, parallel=True)
-def _control_greedy_batch(task, state_size, obs_size, n_actions, episodes, episode_cap, features, ensemble, state,
-                          out):
-    m = ensemble.int_params.shape[0]
-    max_active = features.n_active.max()
-    for r in prange(state.W.shape[0]):
-        buffers = allocate_buffers(m, n_actions, max_active)
-        _control_greedy(task, episodes, episode_cap, features, ensemble, run_state(state, r), buffers,
-                        np.zeros((2, state_size)), np.zeros(obs_size), out[r])
 
 
 # --------------------------------------------------------------------------- records and entry points
@@ -294,28 +220,14 @@ def run_tabular(spec: EnsembleSpec, mdp: TabularMDP, *, runs: int, budget: int, 
     return replace(records, task=mdp.name, greedy_steps=np.full(runs, np.nan))
 
 
-def _episode_outputs(runs: int, max_episodes: int):
-    """The per-episode steps, returns and terminations, the episode counts and CPU seconds a batch fills in."""
-    return (np.zeros((runs, max_episodes), dtype=np.int64), np.zeros((runs, max_episodes)),
-            np.zeros((runs, max_episodes), dtype=np.bool_), np.zeros(runs, dtype=np.int64), np.zeros(runs))
-
-
-def _control_parts(spec: EnsembleSpec, task, feature_maps):
-    task = task if isinstance(task, Task) else get_task(task).make()
-    return task, task.info, compile_feature_maps(task_feature_maps(spec, task, feature_maps))
-
-
 def greedy_control(spec: EnsembleSpec, task: str | Task, feature_maps, state: AgentState, *, episodes: int,
                    episode_cap: int, seed: int, stream: int, first_run: int = 0,
                    jobs: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Each run's (mean return, mean steps) of ``episodes`` exploration-free episodes of the trained ``state``
-    on ``task`` (module docstring); ``feature_maps`` as in :func:`~amrls.runner.control.run_control`."""
-    task, info, features = _control_parts(spec, task, feature_maps)
-    out = np.zeros((state.W.shape[0], 2))
-    with numba_threads(jobs):
-        _control_greedy_batch(task, info.state_size, info.obs_size, info.n_actions, episodes, episode_cap,
-                              features, spec.compile(), _eval_state(state, seed, stream, first_run), out)
-    return out[:, 0], out[:, 1]
+    on ``task`` (module docstring; :func:`amrls.runner.control.run_greedy` on the evaluation's streams);
+    ``feature_maps`` as in :func:`~amrls.runner.control.run_control`."""
+    return run_greedy(spec, task, feature_maps, _eval_state(state, seed, stream, first_run), episodes=episodes,
+                      episode_cap=episode_cap, jobs=jobs)
 
 
 def run_control_budget(spec: EnsembleSpec, task: str | Task, feature_maps, *, runs: int, budget: int,
@@ -324,22 +236,17 @@ def run_control_budget(spec: EnsembleSpec, task: str | Task, feature_maps, *, ru
                        state: AgentState | None = None, first_episode: int = 0,
                        keep_state: bool = False) -> BudgetRecords:
     """:func:`run_tabular` for a control task of the task protocol (cart-pole, mountain car, a user's own) with
-    one feature map per learner (or one for all)."""
+    one feature map per learner (or one for all): :func:`~amrls.runner.control.run_control` with a ``budget``."""
     _check(runs, budget, max_episodes, first_run)
-    task, info, features = _control_parts(spec, task, feature_maps)
-    compiled = spec.compile()
-    if state is None:
-        state = allocate_state(compiled, runs, int(features.n_features.max()), info.n_actions, seed, first_run,
-                               stream=stream)
-    out_steps, out_return, out_terminated, out_episodes, out_cpu = _episode_outputs(runs, max_episodes)
-    with numba_threads(jobs):
-        _control_budget_batch(task, info.state_size, info.obs_size, info.n_actions, first_episode, budget,
-                              episode_cap, features, compiled, state, out_steps, out_return, out_terminated,
-                              out_episodes, out_cpu)
+    task = task if isinstance(task, Task) else get_task(task).make()
+    records = run_control(spec, task, feature_maps, runs=runs, max_episodes=max_episodes, episode_cap=episode_cap,
+                          budget=budget, seed=seed, stream=stream, first_run=first_run, jobs=jobs, state=state,
+                          first_episode=first_episode, keep_state=True)
+    state = records.state
     greedy, greedy_steps = np.full(runs, np.nan), np.full(runs, np.nan)
     if greedy_episodes:
         greedy, greedy_steps = greedy_control(spec, task, feature_maps, state, episodes=greedy_episodes,
                                               episode_cap=episode_cap, seed=seed, stream=stream or 0,
                                               first_run=first_run, jobs=jobs)
-    return BudgetRecords(info.name, budget, out_steps, out_return, out_terminated, out_episodes, greedy,
-                         greedy_steps, out_cpu, np.arange(first_run, first_run + runs), state if keep_state else None)
+    return BudgetRecords(records.task, budget, records.steps, records.returns, records.terminated, records.episodes,
+                         greedy, greedy_steps, records.cpu_seconds, records.run_index, state if keep_state else None)

@@ -1,6 +1,6 @@
 """One concatenation for every records dataclass the runners return.
 
-A runner's records (:class:`~amrls.runner.maze.MazeRecords`,
+A runner's records (:class:`~amrls.runner.control.MazeRecords`,
 :class:`~amrls.runner.control.ControlRecords`,
 :class:`~amrls.runner.pursuit.PursuitRecords`) hold three kinds of field:
 
