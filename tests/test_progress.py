@@ -37,17 +37,17 @@ def test_compile_notice_comes_once_per_process_before_the_first_loop_with_its_es
     _fresh_function("elsewhere", 1)(1)
     _fresh_function("amrls.utils.rng", 2, "small_helper")(1)
     assert notices == []  # other code's compiles, and the package's small ones, are not announced
-    first = _fresh_function("amrls.runner.maze", 3, "_run_one")
+    first = _fresh_function("amrls.runner.control", 3, "_run_one")
     assert notices == []  # decorating compiles nothing
     assert first(1) == 4
-    what, seconds = jit.COMPILE_CPU["amrls.runner.maze._run_one"]
+    what, seconds = jit.COMPILE_CPU["amrls.runner.control._run_one"]
     assert notices == [f"{jit.COMPILE_NOTICE}: {what}, ~{seconds:.0f} s of CPU (later runs load it from the cache)"]
-    _fresh_function("amrls.runner.control", 4, "_run_one")(1)
+    _fresh_function("amrls.runner.pursuit", 4, "_run_batch")(1)
     _fresh_function("amrls.ensemble", 5, "_agent_observe_step")(1)
     assert len(notices) == 1  # once per process, whatever compiles later
     monkeypatch.setattr(jit.compile_notice, "shown", 0)
     monkeypatch.setattr(jit.compile_notice, "enabled", False)
-    _fresh_function("amrls.runner.maze", 6, "_run_one")(1)
+    _fresh_function("amrls.runner.control", 6, "_run_one")(1)
     assert len(notices) == 1  # --quiet, AMRLS_QUIET=1
 
 

@@ -1,7 +1,8 @@
 """Runs measured in environment steps, and the final greedy policy on a stream of its own.
 
-Two things the chapter-5 runners do not do, and the league needs
-(docs/ensemble-quality.md):
+What the league needs (docs/ensemble-quality.md), in the one control loop
+(:func:`amrls.runner.control.run_control` with ``budget``, and
+:func:`~amrls.runner.control.run_greedy`):
 
 * **A budget of environment steps.** A user compares learners (and searches
   over them: successive halving, :mod:`amrls.selection`) at equal environment

@@ -1,8 +1,13 @@
-"""The compiled loop for any task of the task protocol (§5.3, §5.4, §5.5, a stochastic or tabular task, …).
+"""The one compiled single-agent loop, for any task of the task protocol (§5.1, §5.3, §5.4, §5.5, a user's own).
 
-One loop serves every registered task (:mod:`amrls.envs.protocol`: the
-cart-pole, the mountain car, the flight tasks, the slippery grid, Gymnasium's
-toy-text tables, a user's own): the task travels in as a
+One loop serves every registered task (:mod:`amrls.envs.protocol`: the maze
+of §5.1 (:mod:`amrls.envs.maze_task`, :func:`run_maze`), the cart-pole, the
+mountain car, the flight tasks, the slippery grid, Gymnasium's toy-text
+tables, a user's own), and every way they are run: episodes until a success
+or a count, a budget of steps (:mod:`amrls.runner.budget`), the greedy path
+after a run, exploration-free evaluations (:func:`run_greedy`). Only the
+pursuit domain, several agents stepping together, has its own loop
+(:mod:`amrls.runner.pursuit`; docs/contributing.md says why). The task travels in as a
 :class:`~amrls.envs.protocol.Task`, whose numba type selects the task's
 compiled functions at compile time; the task draws its start and its
 transitions from the run's stream; and each learner featurizes the
@@ -15,7 +20,17 @@ A run is a sequence of episodes. It stops early, successfully, when an
 episode lasts ``success_steps`` steps (cart-pole: the pole stays up for
 100,000 consecutive steps), otherwise after ``max_episodes`` episodes
 (cart-pole: 1,000 failures). Episodes are truncated — not terminated, so the
-learners still bootstrap — at ``episode_cap`` steps.
+learners still bootstrap — at ``episode_cap`` steps. A task's ``episode_start``
+event (the maze's noise obstacle) runs before each episode, on the run's own
+copies of the task's ``RUN_ARRAYS``.
+
+What the loop specialises on at compile time, so the maze's few-instruction
+step costs what its own loop's did: the action count (the task type's
+constant, :func:`~amrls.envs.protocol.task_sizes`: the loops over the actions
+unroll), the episode's step loop in a function of its own
+(:func:`_run_episode`), and, for a task that observes a cell with every
+learner on a tabular map, a direct write of the cell instead of the encoder
+(``feature_maps`` ``None``, :func:`loop_features`) — other tasks compile as before.
 """
 
 from __future__ import annotations

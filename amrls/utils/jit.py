@@ -55,7 +55,6 @@ follows is a one-time cost, the on-disk cache makes later runs load the machine 
 with an estimate (:func:`compile_estimate`)."""
 
 COMPILE_CPU = {
-    "amrls.runner.maze._run_one": ("the maze loop", 30.0),
     "amrls.runner.control._run_one": ("the control loop", 18.0),
     "amrls.runner.pursuit._run_batch": ("the pursuit loop", 35.0),
     "amrls.ensemble._agent_": ("the agent's step", 35.0),
