@@ -1,4 +1,4 @@
-"""Tests of the compiled maze loop (``amrls.runner.maze``): determinism, learning, every rule and weight method, noise.
+"""Tests of the maze in the compiled control loop (``amrls.runner.control.run_maze``): determinism, learning, every rule and weight method, noise.
 
 The learning thresholds were chosen from what the loop produces over many seeds
 (see the comments at each threshold) and keep a wide margin: a failure means

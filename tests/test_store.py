@@ -227,7 +227,7 @@ STUDY_DAMAGE = {
     "another record type": (lambda f, d: _write_document(f, d, lambda c: c[0].update(
         type="amrls.runner.control:ControlRecords")), "SHA-256"),
     "a type that does not exist": (lambda f, d: _write_document(f, d, lambda c: c[0].update(
-        type="amrls.runner.maze:Nothing")), "SHA-256"),
+        type="amrls.runner.control:Nothing")), "SHA-256"),
     "no manifest (an older store)": (lambda f, d: _write_document(f, d, lambda c: c[0].pop("manifest")),
                                      "no manifest"),
     "conditions not a list": (lambda f, d: _write_document(f, d, None), "not a study document"),
