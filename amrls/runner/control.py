@@ -101,16 +101,16 @@ def _run_episode(task, episode_cap, feature_maps, ensemble, state, buffers, stat
     are compiled for exactly that many.
     """
     n_actions = task_sizes(task)[2]
-    cur = 0
-    task_reset(task, state.rng, states[cur], obs)
+    current, following = states[0], states[1]  # swapped every step: no view of ``states`` made per step
+    task_reset(task, state.rng, current, obs)
     now = 0
     _observe(feature_maps, obs, buffers, now)
     a = select_action(ensemble, state, buffers, now, explore_kind, explore_param, n_actions)
     steps = 0
     total = 0.0
     while True:
-        reward, terminated = task_step(task, states[cur], a, states[1 - cur], obs, state.rng)
-        cur = 1 - cur
+        reward, terminated = task_step(task, current, a, following, obs, state.rng)
+        current, following = following, current
         steps += 1
         total += reward
         if not terminated:
