@@ -36,7 +36,8 @@ learned with when none is given. Optional:
     discrete observation space, learned with ``FeatureMap.tabular(n)``, and a
     Gymnasium ``Discrete(n)`` in :class:`~amrls.envs.classic_gym.TaskEnv`.
 ``episode_start(params, rng, episode)``
-    a compiled event at the start of every episode (numbered from 0), before
+    a compiled event at the start of every episode (numbered as the run's
+    exploration schedule numbers them: from 0, or from ``first_episode``), before
     the learners' own start and the task's ``initial``: it may draw from
     ``rng`` and change the array parameters named in ``RUN_ARRAYS`` (the
     maze's noise obstacle of Fig. 5.3, :mod:`amrls.envs.maze_task`).
@@ -139,8 +140,8 @@ __all__ = [
     "random_below",
     "random_uniform",
     "register_task",
-    "task_observe",
     "task_episode_start",
+    "task_observe",
     "task_reset",
     "task_sizes",
     "task_step",
