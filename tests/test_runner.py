@@ -1,4 +1,4 @@
-"""Tests of the compiled maze loop (``amrls.runner.maze``): determinism, learning, every rule and weight method, noise.
+"""Tests of the maze in the compiled control loop (``amrls.runner.control.run_maze``): determinism, learning, every rule and weight method, noise.
 
 The learning thresholds were chosen from what the loop produces over many seeds
 (see the comments at each threshold) and keep a wide margin: a failure means
@@ -27,7 +27,7 @@ from amrls.experiments.maze import (
     sarsa,
 )
 from amrls.learners import LearnerSpec
-from amrls.runner.maze import MazeRecords, run_maze
+from amrls.runner.control import MazeRecords, run_maze
 from amrls.weights import WeightSpec
 
 SHORTEST = 20  # BFS shortest path of amrls10x10, start cell 1 -> goal cell 100
