@@ -260,8 +260,10 @@ class TDErrors:
         return mean
 
 
-def _episode(env, agent: AMRLSAgent | None, seed, max_steps, learn: bool, act: Callable | None = None,
-             td: TDErrors | None = None):
+def play_episode(env, agent: AMRLSAgent | None, seed, max_steps, learn: bool, act: Callable | None = None,
+                 td: TDErrors | None = None):
+    """One episode of ``env`` reset with ``seed``, at most ``max_steps`` steps; returns ``(steps, return,
+    terminated)``. ``learn``: ``agent`` acts and learns (§3.2.2's step); else ``act(obs)`` chooses every action."""
     # The agent's actions are 0-based; a Discrete(n, start=s) action space wants s .. s + n - 1.
     first_action = int(getattr(env.action_space, "start", 0))
     obs, _ = env.reset(seed=seed)
@@ -386,7 +388,7 @@ def train(agent: AMRLSAgent, env: gym.Env, episodes: int, *, seed: int = 0, max_
     records = []
     td = TDErrors(agent) if td_errors else None
     for k in range(episodes):
-        steps, total, terminated = _episode(env, agent, seed + k, max_steps, learn=True, td=td)
+        steps, total, terminated = play_episode(env, agent, seed + k, max_steps, learn=True, td=td)
         records.append(EpisodeRecord(agent.episode, steps, total, terminated, td and td.mean()))
         if on_episode:
             on_episode(records[-1])
@@ -400,7 +402,7 @@ def rollouts(env: gym.Env, act: Callable, episodes: int, *, seed: int = 0, max_s
     """
     if episodes < 1 or max_steps < 1:
         raise ValueError(f"episodes and max_steps must be ≥ 1, got {episodes} and {max_steps}")
-    return [_episode(env, None, seed + k, max_steps, learn=False, act=act) for k in range(episodes)]
+    return [play_episode(env, None, seed + k, max_steps, learn=False, act=act) for k in range(episodes)]
 
 
 def evaluation_stream(seed: int) -> np.ndarray:

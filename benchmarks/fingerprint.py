@@ -96,7 +96,7 @@ if Path(amrls.__file__).resolve().parent != TREE / "amrls":
     sys.exit(f"fingerprint: imported amrls from {Path(amrls.__file__).parent}, not from {TREE}")
 import amrls.envs  # noqa: F401  (registers the amrls/* Gymnasium ids)
 from amrls.aggregation import RULES
-from amrls.ensemble import AMRLSAgent, EnsembleSpec
+from amrls.ensemble import EnsembleSpec
 from amrls.envs.maze import load_maze
 from amrls.envs.pursuit import PursuitConfig
 from amrls.exploration import ExplorationSpec

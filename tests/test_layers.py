@@ -46,5 +46,4 @@ def test_no_module_imports_a_private_name_of_another():
 
 
 # Private imports in files other branches rewrite at the time of writing (issue 26); the lead empties this list.
-KNOWN = ["amrls.experiments.league_open imports _episode from amrls.training",
-         "amrls.runner.budget imports _run_one from amrls.runner.control"]
+KNOWN = []

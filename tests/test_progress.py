@@ -43,7 +43,7 @@ def test_compile_notice_comes_once_per_process_before_the_first_loop_with_its_es
     what, seconds = jit.COMPILE_CPU["amrls.runner.control._run_one"]
     assert notices == [f"{jit.COMPILE_NOTICE}: {what}, ~{seconds:.0f} s of CPU (later runs load it from the cache)"]
     _fresh_function("amrls.runner.pursuit", 4, "_run_batch")(1)
-    _fresh_function("amrls.ensemble", 5, "_agent_observe_step")(1)
+    _fresh_function("amrls.ensemble.core", 5, "agent_observe_step")(1)
     assert len(notices) == 1  # once per process, whatever compiles later
     monkeypatch.setattr(jit.compile_notice, "shown", 0)
     monkeypatch.setattr(jit.compile_notice, "enabled", False)

@@ -13,18 +13,13 @@ Three concerns, one module each:
   step-at-a-time :class:`AMRLSAgent` for any environment with discrete
   actions, and its saving and loading (never a pickle).
 
-Every name of the former single module is importable from ``amrls.ensemble`` itself (the private
-ones, too, with ``as`` marking them re-exported).
+Every public name of the former single module is importable from ``amrls.ensemble`` itself.
 """
 
 from amrls.ensemble.core import (
     AgentState,
     CompiledEnsemble,
     StepBuffers,
-    _agent_observe_select as _agent_observe_select,
-    _agent_observe_step as _agent_observe_step,
-    _agent_step as _agent_step,
-    _encode_shared as _encode_shared,
     allocate_buffers,
     allocate_state,
     begin_episode,
@@ -38,16 +33,12 @@ from amrls.ensemble.core import (
     select_action,
 )
 from amrls.ensemble.spec import (
-    _FIELD_TYPES as _FIELD_TYPES,
     DEFAULT_RULE,
     DEFAULT_WEIGHTS,
     EnsembleSpec,
-    _check_field_type as _check_field_type,
-    _from_fields as _from_fields,
 )
 from amrls.ensemble.persistence import SAVE_KIND, SAVE_VERSION
 from amrls.ensemble.agent import GREEDY_STREAM, AMRLSAgent
-from amrls.ensemble.agent import _tabular_indices as _tabular_indices
 
 __all__ = [
     "AMRLSAgent", "AgentState", "CompiledEnsemble", "DEFAULT_RULE", "DEFAULT_WEIGHTS", "EnsembleSpec",

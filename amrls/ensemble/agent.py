@@ -16,9 +16,9 @@ from amrls.ensemble import persistence
 from amrls.ensemble.core import (
     AgentState,
     StepBuffers,
-    _agent_observe_select,
-    _agent_observe_step,
-    _agent_step,
+    agent_observe_select,
+    agent_observe_step,
+    agent_step,
     allocate_buffers,
     allocate_state,
     begin_episode,
@@ -132,7 +132,7 @@ class AMRLSAgent:
         self._action = -1
         self._explore_param = 0.0
         self._explore_kind = int(self.compiled.explore[0])
-        # The step's featurization runs compiled (one call per step, _agent_observe_step) unless the
+        # The step's featurization runs compiled (one call per step, agent_observe_step) unless the
         # features come from a Python function of the caller's.
         self._fast_step = self._fast_select = None
         if not self._custom_features:
@@ -186,7 +186,7 @@ class AMRLSAgent:
 
     def _select(self, obs, run, buffers, explore_kind: int, explore_param: float) -> int:
         """Step (1) of §3.2.2 at ``obs`` in slice 0 of ``buffers``: featurize and select, compiled in one call
-        (:func:`_agent_observe_select`) unless the features come from a Python function of the caller's."""
+        (:func:`agent_observe_select`) unless the features come from a Python function of the caller's."""
         if self._custom_features:
             self._load_features(obs, buffers, 0)
             return int(select_action(self.compiled, run, buffers, 0, explore_kind, explore_param, self.n_actions))
@@ -220,7 +220,7 @@ class AMRLSAgent:
         if self._custom_features:
             if not terminated:
                 self._load_features(obs, self._buffers, 1 - self._now)
-            next_action = int(_agent_step(c, self._run, self._buffers, self._now, self._action, reward, terminated,
+            next_action = int(agent_step(c, self._run, self._buffers, self._now, self._action, reward, terminated,
                                           self._explore_kind, self._explore_param, self.n_actions))
         else:
             x = self._obs if terminated else self._observation(obs)
@@ -266,14 +266,14 @@ class AMRLSAgent:
 
     def _compile_step(self, x) -> object:
         """The compiled step's entry point for this agent's argument types (:func:`direct_entry`)."""
-        self._fast_step = direct_entry(_agent_observe_step, self.compiled, self._features, self._run, self._buffers, x,
+        self._fast_step = direct_entry(agent_observe_step, self.compiled, self._features, self._run, self._buffers, x,
                                        self._now, self._action, 0.0, False, self._explore_kind, self._explore_param,
                                        self.n_actions)
         return self._fast_step
 
     def _compile_select(self, x) -> object:
         """The compiled selection's entry point for this agent's argument types (:func:`direct_entry`)."""
-        self._fast_select = direct_entry(_agent_observe_select, self.compiled, self._features, self._run,
+        self._fast_select = direct_entry(agent_observe_select, self.compiled, self._features, self._run,
                                          self._buffers, x, self._explore_kind, 0.0, self.n_actions)
         return self._fast_select
 

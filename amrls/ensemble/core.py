@@ -405,12 +405,12 @@ def select_action(ensemble, state, buffers, now, explore_kind, explore_param, n_
 
 
 @kernel
-def _agent_step(ensemble, state, buffers, now, a_t, r_t1, terminal, explore_kind, explore_param, n_actions):
+def agent_step(ensemble, state, buffers, now, a_t, r_t1, terminal, explore_kind, explore_param, n_actions):
     return ensemble_step(ensemble, state, buffers, now, a_t, r_t1, terminal, explore_kind, explore_param, n_actions)
 
 
 @kernel(inline='always')
-def _encode_shared(features, obs, active, counts):
+def encode_shared(features, obs, active, counts):
     """Encode ``obs`` with the one map of ``features`` into learner 0's row, copied to every learner's row of
     ``active (m, max_active)``; returns 1, or 0 when ``obs`` is no observation of the map (NaN included)."""
     for j in range(obs.shape[0]):
@@ -426,7 +426,7 @@ def _encode_shared(features, obs, active, counts):
 
 
 @kernel
-def _agent_observe_step(ensemble, features, state, buffers, obs, now, a_t, r_t1, terminated, explore_kind,
+def agent_observe_step(ensemble, features, state, buffers, obs, now, a_t, r_t1, terminated, explore_kind,
                         explore_param, n_actions):
     """:class:`AMRLSAgent`'s step in one call: s_t1's features, then :func:`ensemble_step`; returns a_t1,
     or -1 (nothing learned) when ``obs`` is no observation of the map.
@@ -434,15 +434,15 @@ def _agent_observe_step(ensemble, features, state, buffers, obs, now, a_t, r_t1,
     ``features`` holds one map (a ``CompiledFeatures`` row), the agent's, shared by every learner: ``obs``
     is encoded once and copied to each learner's row.
     """
-    if not terminated and _encode_shared(features, obs, buffers.features[1 - now], buffers.counts[1 - now]) == 0:
+    if not terminated and encode_shared(features, obs, buffers.features[1 - now], buffers.counts[1 - now]) == 0:
         return -1
     return ensemble_step(ensemble, state, buffers, now, a_t, r_t1, terminated, explore_kind, explore_param, n_actions)
 
 
 @kernel
-def _agent_observe_select(ensemble, features, state, buffers, obs, explore_kind, explore_param, n_actions):
+def agent_observe_select(ensemble, features, state, buffers, obs, explore_kind, explore_param, n_actions):
     """:func:`select_action` in slice 0 after encoding ``obs`` there (the agent's one map, copied to every
     learner); returns the action, or -1 when ``obs`` is no observation of the map."""
-    if _encode_shared(features, obs, buffers.features[0], buffers.counts[0]) == 0:
+    if encode_shared(features, obs, buffers.features[0], buffers.counts[0]) == 0:
         return -1
     return ensemble_select(ensemble, state, buffers, 0, explore_kind, explore_param, n_actions)

@@ -233,12 +233,12 @@ class GymRun:
         self.env_seed = int(make_states(seed, 1, run, stream=stream ^ 1)[0, 0] % (1 << 31))
 
     def advance(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
-        from amrls.training import _episode
+        from amrls.training import play_episode
 
         out_steps, out_returns, used = [], [], 0
         while used < steps:
             seed = self.env_seed if self.agent.episode == 0 else None  # seeded once, then its own stream goes on
-            n, total, _ = _episode(self.env, self.agent, seed, self.task.cap, learn=True)
+            n, total, _ = play_episode(self.env, self.agent, seed, self.task.cap, learn=True)
             out_steps.append(n)
             out_returns.append(total)
             used += n

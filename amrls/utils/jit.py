@@ -67,7 +67,7 @@ with an estimate (:func:`compile_estimate`)."""
 COMPILE_CPU = {
     "amrls.runner.control._run_one": ("the control loop", 18.0),
     "amrls.runner.pursuit._run_batch": ("the pursuit loop", 35.0),
-    "amrls.ensemble.core._agent_": ("the agent's step", 20.0),
+    "amrls.ensemble.core.agent_": ("the agent's step", 20.0),
     "amrls.evolution.evaluate._evaluate": ("the GARL evaluator", 15.0),
 }
 """What the first compile of one of the package's loops (module.function, or a prefix of it) goes on to compile,
