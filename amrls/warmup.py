@@ -73,11 +73,13 @@ LOOPS = {
     "mountain_car": (_control, ("mountain_car",)),
     "pitch": (_control, ("pitch",)),
     "altitude": (_control, ("altitude",)),
+    "slippery_grid": (_control, ("slippery_grid",)),
     "agent": (_agent, ()),
     "pursuit": (_pursuit, ()),
     "garl": (_garl, ()),
 }
-"""Every loop ``amrls compile`` builds: the maze runner, the control runner for each of the package's tasks, the
+"""Every loop ``amrls compile`` builds: the control loop for each of the package's tasks (the maze's through
+``run_maze``, which also runs its greedy path), the
 step-at-a-time agent (``amrls train`` / ``evaluate``, ``AMRLS.learn``), the pursuit runner, GARL's evaluator."""
 
 

@@ -13,9 +13,11 @@ from amrls.utils.jit import PACKAGE_DIR
 
 
 def test_every_task_of_the_package_has_its_control_loop_warmed_up():
-    # The package's own tasks: another test may have registered one of its own (tests/double_integrator.py).
-    own = {name for name, info in TASKS.items() if Path(info.module.__file__).resolve().is_relative_to(PACKAGE_DIR)}
-    assert {"cartpole", "mountain_car", "pitch", "altitude"} <= own <= set(warmup.LOOPS)
+    # The package's own task files: another test may have registered one of its own (tests/double_integrator.py),
+    # and the Gymnasium tables' tasks (amrls.envs.tabular) are modules made per table, not files to warm up.
+    own = {name for name, info in TASKS.items() if getattr(info.module, "__file__", None)
+           and Path(info.module.__file__).resolve().is_relative_to(PACKAGE_DIR)}
+    assert {"cartpole", "mountain_car", "pitch", "altitude", "slippery_grid", "maze"} <= own <= set(warmup.LOOPS)
     assert {"maze", "agent", "pursuit", "garl"} <= set(warmup.LOOPS)
 
 
