@@ -32,6 +32,23 @@ def test_a_run_array_that_is_not_an_array_parameter_is_named():
     assert "RUN_ARRAYS names 'start', which is not an array parameter" in check_task(fake)
 
 
+def _maze_variant(name, **changes):
+    fake = type(maze_task)(name)
+    fake.__dict__.update({k: v for k, v in vars(maze_task).items() if not k.startswith("__")})
+    fake.__dict__.update(changes)
+    return fake
+
+
+def test_check_task_steps_the_episode_event_and_names_an_undeclared_write():
+    # The obstacle appears at the first episode (check_task's random walk may never reach the goal in its steps).
+    noisy = {**maze_task.PARAMETERS, "noise_start": 0.0, "noise_length": 2.0}
+    assert check_task(_maze_variant("noisy_maze", PARAMETERS=noisy)) == []
+    # The event writes `blocked`; undeclared, every run would share (and keep) the obstacle.
+    undeclared = _maze_variant("shared_walls", PARAMETERS=noisy, RUN_ARRAYS=("obstacle",))
+    assert check_task(undeclared) == ["episode_start changes the array parameter(s) blocked, which RUN_ARRAYS "
+                                      "does not name (every run would share the change)"]
+
+
 def test_the_noise_event_places_and_removes_one_obstacle_on_the_runs_copy():
     layout = load_maze("amrls10x10")
     task = make_maze_task(layout, noise=(2, 3))

@@ -850,15 +850,18 @@ def check_task(module: pytypes.ModuleType, *, steps: int = 300, seed: int = 0) -
     leaves its space (``observation_bounds``, or the cells of
     ``observation_cells``), a default feature map that does not read the
     observation, a start that reads another count of numbers than its
-    ``initial_draws``, and a task that is not a function of its stream (two
-    runs from the same stream that differ). The module need not be registered.
+    ``initial_draws``, an ``episode_start`` that fails or changes an array
+    parameter ``RUN_ARRAYS`` does not name (called before every episode, on
+    the run's own copies as in the control loop), and a task that is not a
+    function of its stream (two runs from the same stream that differ). The
+    module need not be registered.
     """
     problems = structure_problems(module)
     if any(p.startswith(("missing", "parameters without names")) or " takes " in p or "not a name" in p
            for p in problems):
         return problems  # stepping needs the functions and the names
     try:
-        params = default_parameters(module.NAME, module.PARAMETERS)
+        params = defaults = default_parameters(module.NAME, module.PARAMETERS)
     except ValueError as exc:
         return problems + [str(exc)]
     n_actions, state_size, obs_size = module.N_ACTIONS, module.STATE_SIZE, module.OBS_SIZE
@@ -883,14 +886,34 @@ def check_task(module: pytypes.ModuleType, *, steps: int = 300, seed: int = 0) -
     if hasattr(module, "initial_draws"):
         problems += _check_draws(module, params, state_size)
 
+    event = getattr(module, "episode_start", None)
+    run_arrays = tuple(getattr(module, "RUN_ARRAYS", ()))
+
     def rollout(stream_seed):
         """What a run of ``steps`` steps from a stream of ``stream_seed`` makes, or the first problem."""
         rng, actions = _stream(stream_seed), np.random.default_rng(stream_seed)
         state, nxt, obs = np.zeros(state_size), np.zeros(state_size), np.zeros(obs_size)
+        # The run's own copies of the arrays it may change, as the control loop gives them (TaskInfo.run_task);
+        # every other array parameter is shared by all runs, so an event must leave it as it was.
+        params = defaults._replace(**{k: np.array(getattr(defaults, k)) for k in run_arrays
+                                      if isinstance(getattr(defaults, k, None), np.ndarray)})
+        shared = {k: np.array(v) for k, v in zip(params._fields, params)
+                  if isinstance(v, np.ndarray) and k not in run_arrays}
         trace = []
         done = True  # the first step starts an episode
+        episode = 0
         for _ in range(steps):
             if done:
+                if event is not None:
+                    call = "episode_start(params, rng, episode)"
+                    if _call(event, (params, rng, episode), call, trace):
+                        return trace
+                    changed = [k for k, v in shared.items() if not np.array_equal(getattr(params, k), v)]
+                    if changed:
+                        trace.append(("problem", f"episode_start changes the array parameter(s) {', '.join(changed)}, "
+                                                 "which RUN_ARRAYS does not name (every run would share the change)"))
+                        return trace
+                    episode += 1
                 call = "initial(params, rng, state)"
                 if _call(module.initial, (params, rng, state), call, trace) or _finite(state, call, trace):
                     return trace
