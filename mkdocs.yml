@@ -62,6 +62,7 @@ nav:
   - Output files: outputs.md
   - Running on a cluster (Ray): cluster.md
   - Beyond the dissertation: ensemble-quality.md
+  - Aggregation rules and weights: rules.md
   - Choosing the default ensemble: ensemble-default.md
   - Bad input and limits: robustness.md
   - Feature maps: features.md

@@ -28,7 +28,7 @@ What numba (``numba/core/caching.py``, 0.68) does wrong that is mended here:
   cached function (``cannot cache function ...: no locator available``, at
   import): the temporary folder above is tried last;
 * saving an entry now and then raises ``ReferenceError: underlying object
-  has vanished`` (github.com/numba/numba/issues/9348; seen for the GARL
+  has vanished`` (numba/numba#9348 on GitHub; seen for the GARL
   evaluator, whose compiled functions are arguments), which ended the user's
   run: the entry is skipped with a one-line warning.
 
@@ -55,7 +55,7 @@ from numba.core import caching
 PACKAGE_DIR = Path(os.path.abspath(__file__)).parent.parent
 
 
-NUMBA_9348 = "numba issue #9348, github.com/numba/numba/issues/9348"
+NUMBA_9348 = "numba bug #9348 in numba/numba on GitHub"
 
 
 class CacheWarning(UserWarning):
